@@ -1,0 +1,263 @@
+"""Schemas of every internal message (msgspec Structs, one version each).
+
+Frames: ``field`` is the fixed field frame (origin at the centre spot, x towards the
+goal that team 1 attacks in the first half, z up); ``robot`` is the robot's ground
+frame (x forward, y left). Units: mm, mm/s, rad, rad/s, ms of sim time.
+Game-controller packets and team messages travel as opaque ``bytes`` in their own wire
+formats (game_controller.wire, teamcomm.team_message).
+"""
+
+from __future__ import annotations
+
+import msgspec
+from msgspec import Struct
+
+
+class Pose2D(Struct, array_like=True, frozen=True):
+    x_mm: float
+    y_mm: float
+    theta_rad: float
+
+
+class Vec3(Struct, array_like=True, frozen=True):
+    x: float
+    y: float
+    z: float
+
+
+# --------------------------------------------------------------------------- start-up
+class Hello(Struct, frozen=True):
+    """A participant announces itself; repeated until the world answers with a frame."""
+
+    role: str  # "robot" or "gc"
+    team: int  # 0 for the game controller
+    player: int  # 0 for the game controller
+    pid: int
+    incarnation: int  # 0 on first start, +1 per restart by the supervisor
+
+
+# --------------------------------------------------------------------------- world -> robot
+class TeamMessageDelivery(Struct, array_like=True, frozen=True):
+    """A team message the channel model delivers inside the receiver's tick."""
+
+    sender_team: int
+    sender_player: int
+    sent_ms: int  # sim time the sender handed it over
+    arrival_ms: int  # sim time of arrival at the receiver
+    payload: bytes
+
+
+class SceneRobot(Struct, array_like=True, frozen=True):
+    team: int
+    player: int
+    pose_field: Pose2D
+    fallen: bool
+
+
+class SceneSnapshot(Struct, frozen=True):
+    """What the simulated hardware layer renders from (never seen above that layer)."""
+
+    own_pose_field: Pose2D
+    head_yaw_rad: float
+    ball_field_mm: Vec3
+    robots: list[SceneRobot]  # every other robot on the field
+
+
+class SensorFrame(Struct, frozen=True):
+    """Everything a robot senses in one motion tick."""
+
+    tick: int
+    sim_time_ms: int
+    cognition: bool  # True every third tick: run the cognition cycle
+    fallen: bool
+    team_messages: list[TeamMessageDelivery]
+    gc_packets: list[bytes]  # RoboCupGameControlData, GameController3 format
+    snapshot: SceneSnapshot | None  # present on cognition ticks only
+
+
+# --------------------------------------------------------------------------- robot -> world
+class KickRequest(Struct, array_like=True, frozen=True):
+    direction_robot_rad: float
+    speed_mmps: float
+
+
+class MotionOutput(Struct, array_like=True, frozen=True):
+    """What the motion cycle planned for the coming tick (drives the kinematic body)."""
+
+    torso_delta_robot: Pose2D  # planned displacement over this tick, robot frame
+    kick: KickRequest | None
+    head_yaw_rad: float
+
+
+class RobotBeliefs(Struct, frozen=True):
+    """What the robot believes; published on cognition ticks for tests and dashboards."""
+
+    pose_field: Pose2D
+    pose_quality: float  # 0..1
+    ball_field_mm: tuple[float, float] | None
+    ball_age_ms: int  # sim ms since the ball was last seen, -1 never
+    role: str | None  # None until a role provider exists
+    game_state: str
+
+
+class RobotAnswer(Struct, frozen=True):
+    tick: int
+    team: int
+    player: int
+    incarnation: int
+    motion: MotionOutput
+    team_message: bytes | None
+    gc_return: bytes | None  # RoboCupGameControlReturnData
+    beliefs: RobotBeliefs | None
+    dropped: dict[str, int]  # cumulative malformed messages per key, seen by this robot
+
+
+# --------------------------------------------------------------------------- world <-> gc
+class BallOut(Struct, array_like=True, frozen=True):
+    line: str  # "touchline" or "goal_line"
+    exit_field_mm: tuple[float, float]
+    last_touch_team: int  # 0 when nobody touched the ball yet
+
+
+class RefereeFacts(Struct, frozen=True):
+    ball_field_mm: tuple[float, float]
+    ball_velocity_mmps: tuple[float, float]
+    last_touch: tuple[int, int] | None  # (team, player)
+    ball_out: BallOut | None  # set on the tick the ball leaves the field
+    goal_for_team: int  # team that scored on this tick, 0 none
+
+
+class ReturnPacket(Struct, array_like=True, frozen=True):
+    team: int
+    player: int
+    payload: bytes  # RoboCupGameControlReturnData as the robot sent it
+
+
+class GcInput(Struct, frozen=True):
+    tick: int
+    sim_time_ms: int
+    facts: RefereeFacts
+    return_packets: list[ReturnPacket]
+    team_messages_sent: list[int]  # per team (team 1 first) on this tick
+
+
+# --------------------------------------------------------------------------- control requests
+class TeleportRobot(Struct, tag=True, frozen=True):
+    team: int
+    player: int
+    pose_field: Pose2D
+
+
+class PlaceBall(Struct, tag=True, frozen=True):
+    x_mm: float
+    y_mm: float
+    vx_mmps: float = 0.0
+    vy_mmps: float = 0.0
+
+
+class Pause(Struct, tag=True, frozen=True):
+    pass
+
+
+class Resume(Struct, tag=True, frozen=True):
+    pass
+
+
+class Step(Struct, tag=True, frozen=True):
+    """Advance N ticks while paused, then pause again."""
+
+    ticks: int
+
+
+class SetChannel(Struct, tag=True, frozen=True):
+    loss: float | None = None  # Bernoulli loss probability 0..1
+    delay_ms: int | None = None
+
+
+class ParticipantDown(Struct, tag=True, frozen=True):
+    """The supervisor saw a process exit; stop waiting for it."""
+
+    team: int
+    player: int
+    reason: str
+
+
+class StopMatch(Struct, tag=True, frozen=True):
+    reason: str
+
+
+class QueryState(Struct, tag=True, frozen=True):
+    """Ask for the latest ground truth and beliefs (the reply is a WorldState)."""
+
+
+ControlRequest = (
+    TeleportRobot | PlaceBall | Pause | Resume | Step | SetChannel | ParticipantDown | StopMatch
+    | QueryState
+)
+
+
+class ControlReply(Struct, frozen=True):
+    ok: bool
+    message: str
+    tick: int
+
+
+class GcAnswer(Struct, frozen=True):
+    tick: int
+    control_packet: bytes | None  # broadcast to every robot when present
+    requests: list[TeleportRobot | PlaceBall]  # ball and robot placement by the referee
+    score: tuple[int, int]  # team 1 first
+    state: str  # "initial", "ready", "set", "playing", "finished"
+
+
+class SetGameState(Struct, tag=True, frozen=True):
+    """Manual game-controller command: jump to a state (set-ups, tests)."""
+
+    state: str
+    kicking_team: int = 0
+
+
+# --------------------------------------------------------------------------- world -> all
+class RobotTruth(Struct, array_like=True, frozen=True):
+    team: int
+    player: int
+    pose_field: Pose2D
+    torso_height_m: float
+    fallen: bool
+    active: bool  # the robot process is answering
+
+
+class GroundTruth(Struct, frozen=True):
+    tick: int
+    sim_time_ms: int
+    ball_field_mm: Vec3
+    ball_velocity_mmps: Vec3
+    robots: list[RobotTruth]
+
+
+class WorldState(Struct, frozen=True):
+    """Reply to QueryState: ground truth plus the last beliefs of every robot."""
+
+    truth: GroundTruth
+    beliefs: dict[str, RobotBeliefs]  # "team.player" -> beliefs
+    score: tuple[int, int]
+    game_state: str
+    paused: bool
+
+
+class MatchStatus(Struct, frozen=True):
+    """Progress and health, published once per sim second (carries wall-clock figures)."""
+
+    sim_time_ms: int
+    wall_seconds: float
+    real_time_factor: float
+    score: tuple[int, int]
+    game_state: str
+    lagging: list[str]  # "team.player" or "gc"
+    finished: bool
+    exit_reason: str
+
+
+def schema_json(struct_type: type) -> bytes:
+    """JSON schema of a message type, as stored with its channel in the MCAP log."""
+    return msgspec.json.encode(msgspec.json.schema(struct_type))

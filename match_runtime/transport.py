@@ -1,0 +1,75 @@
+"""Thin zenoh adapter: session configuration and decoding subscribers.
+
+Default topology: the supervisor (``spl match``) listens on a loopback TCP port in
+peer mode; every other process connects to it and the peers find each other by gossip,
+so traffic goes peer to peer. ``--router ENDPOINT`` points everything at an existing
+zenoh router instead (robots on other machines).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import socket
+from typing import Any, Callable
+
+import zenoh
+
+from match_runtime.codec import Codec, DecodeError, DropCounter
+
+log = logging.getLogger(__name__)
+
+
+def free_loopback_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def session_config(connect: str | None = None, listen: str | None = None) -> zenoh.Config:
+    """Peer on loopback, multicast scouting off (the sandbox and CI have no multicast)."""
+    conf: dict[str, Any] = {
+        "mode": "peer",
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": True}},
+        "listen": {"endpoints": [listen or "tcp/127.0.0.1:0"]},
+    }
+    if connect:
+        conf["connect"] = {"endpoints": [connect]}
+    return zenoh.Config.from_json5(json.dumps(conf))
+
+
+def open_session(connect: str | None = None, listen: str | None = None) -> zenoh.Session:
+    zenoh.try_init_log_from_env()
+    return zenoh.open(session_config(connect, listen))
+
+
+def decoding_handler(
+    codec: Codec, drops: DropCounter, on_message: Callable[[str, Any], None]
+) -> Callable[[zenoh.Sample], None]:
+    """A subscriber callback that decodes with ``codec`` and drops what does not decode.
+
+    Exceptions from ``on_message`` are logged, never raised into zenoh's thread.
+    """
+
+    def handler(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            message = codec.decode(sample.payload.to_bytes())
+        except DecodeError as error:
+            drops.drop(key, str(error))
+            return
+        try:
+            on_message(key, message)
+        except Exception:  # a bad handler must not kill zenoh's callback thread
+            log.exception("handler for %s failed", key)
+
+    return handler
+
+
+def query(session: zenoh.Session, key: str, payload: bytes, timeout_s: float = 5.0) -> bytes:
+    """One request/reply over a queryable; raises TimeoutError when nobody answers."""
+    for reply in session.get(key, payload=payload, timeout=timeout_s):
+        if reply.ok is not None:
+            return reply.ok.payload.to_bytes()
+        raise RuntimeError(f"query {key} failed: {reply.err.payload.to_string()}")
+    raise TimeoutError(f"no reply from {key} within {timeout_s} s")
