@@ -59,11 +59,10 @@ MATCH_STATUS = Codec(7, 1, m.MatchStatus, "MatchStatus")
 CONTROL_REQUEST = Codec(8, 1, m.ControlRequest, "ControlRequest")
 CONTROL_REPLY = Codec(9, 1, m.ControlReply, "ControlReply")
 WORLD_STATE = Codec(10, 1, m.WorldState, "WorldState")
-GC_CONTROL_REQUEST = Codec(11, 1, m.SetGameState, "SetGameState")
 
 ALL_CODECS = (
     HELLO, SENSOR_FRAME, ROBOT_ANSWER, GC_INPUT, GC_ANSWER, GROUND_TRUTH, MATCH_STATUS,
-    CONTROL_REQUEST, CONTROL_REPLY, WORLD_STATE, GC_CONTROL_REQUEST,
+    CONTROL_REQUEST, CONTROL_REPLY, WORLD_STATE,
 )
 
 

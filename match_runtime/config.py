@@ -36,6 +36,7 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
     perception: str = "oracle"
     ready_s: float = 10.0  # Ready before kick-off (shortened for short matches)
     set_s: float = 2.0
+    start_paused: bool = False  # scenario tests step the match themselves
     log_path: str | None = None
     summary_json: str | None = None
 

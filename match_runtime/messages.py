@@ -133,12 +133,20 @@ class ReturnPacket(Struct, array_like=True, frozen=True):
     payload: bytes  # RoboCupGameControlReturnData as the robot sent it
 
 
+class SetGameState(Struct, tag=True, frozen=True):
+    """Manual game-controller command, relayed by the world inside a tick (set-ups, tests)."""
+
+    state: str
+    kicking_team: int = 0
+
+
 class GcInput(Struct, frozen=True):
     tick: int
     sim_time_ms: int
     facts: RefereeFacts
     return_packets: list[ReturnPacket]
     team_messages_sent: list[int]  # per team (team 1 first) on this tick
+    commands: list[SetGameState] = []  # manual commands, applied before this tick's step
 
 
 # --------------------------------------------------------------------------- control requests
@@ -180,6 +188,7 @@ class ParticipantDown(Struct, tag=True, frozen=True):
     team: int
     player: int
     reason: str
+    restarting: bool = False  # lockstep holds the clock until the new process says hello
 
 
 class StopMatch(Struct, tag=True, frozen=True):
@@ -192,7 +201,7 @@ class QueryState(Struct, tag=True, frozen=True):
 
 ControlRequest = (
     TeleportRobot | PlaceBall | Pause | Resume | Step | SetChannel | ParticipantDown | StopMatch
-    | QueryState
+    | QueryState | SetGameState
 )
 
 
@@ -208,13 +217,6 @@ class GcAnswer(Struct, frozen=True):
     requests: list[TeleportRobot | PlaceBall]  # ball and robot placement by the referee
     score: tuple[int, int]  # team 1 first
     state: str  # "initial", "ready", "set", "playing", "finished"
-
-
-class SetGameState(Struct, tag=True, frozen=True):
-    """Manual game-controller command: jump to a state (set-ups, tests)."""
-
-    state: str
-    kicking_team: int = 0
 
 
 # --------------------------------------------------------------------------- world -> all

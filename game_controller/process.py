@@ -1,0 +1,38 @@
+"""``spl gc``: the game controller's OS process, a thin adapter around the rules engine."""
+
+from __future__ import annotations
+
+import os
+
+import zenoh
+
+from game_controller.rules import GameControllerRules
+from match_runtime import codec
+from match_runtime import messages as m
+from match_runtime.config import MatchConfig
+from match_runtime.keys import KeySpace
+from match_runtime.participant import ParticipantLoop
+
+
+def run_gc(session: zenoh.Session, config: MatchConfig) -> int:
+    keys = KeySpace(config.match_id)
+    rules = GameControllerRules(config)
+
+    def compute(inputs: list[m.GcInput]) -> m.GcAnswer:
+        """Every input is stepped (facts last one tick); a late GC merges its answers."""
+        answers = []
+        for inp in inputs:
+            for command in inp.commands:
+                rules.apply(command)
+            answers.append(rules.step(inp))
+        last = answers[-1]
+        packet = next((a.control_packet for a in reversed(answers) if a.control_packet), None)
+        requests = [request for answer in answers for request in answer.requests]
+        return m.GcAnswer(last.tick, packet, requests, last.score, last.state)
+
+    loop = ParticipantLoop(
+        session, input_key=keys.gc_input, input_codec=codec.GC_INPUT,
+        answer_key=keys.gc_answer, answer_codec=codec.GC_ANSWER, hello_key=keys.gc_hello,
+        hello=m.Hello("gc", 0, 0, os.getpid(), 0), status_key=keys.match_status, compute=compute)
+    loop.install_signal_handlers()
+    return loop.run()

@@ -1,0 +1,199 @@
+"""The ``spl`` command line: match, world, gc, robot, log, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import msgspec
+
+from match_runtime.config import ConfigError, MatchConfig, load_config, parse_players
+
+EXIT_CONFIG = 2
+
+
+def _add_match_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("match")
+    group.add_argument("--config", type=Path, help="match config JSON (written by spl match)")
+    group.add_argument("--match", dest="match_id", help="match id, part of every zenoh key")
+    group.add_argument("--players", help="players per team, NvM with 1..7 each (default 5v5)")
+    group.add_argument("--duration", type=float, help="match length in sim seconds")
+    group.add_argument("--seed", type=int)
+    group.add_argument("--mode", choices=["lockstep", "realtime"])
+    group.add_argument("--speed", type=float, help="realtime pacing factor (2 = twice real time)")
+    group.add_argument("--deadline-ms", type=int, help="lockstep wall-clock wait per tick")
+    group.add_argument("--loss", type=float, help="team-message loss probability 0..1")
+    group.add_argument("--delay", type=int, dest="delay_ms", help="team-message delay in sim ms")
+    group.add_argument("--log", dest="log_path", help="MCAP log path")
+    group.add_argument("--summary-json", dest="summary_json")
+
+
+def _add_connection(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--connect", help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--listen", help="zenoh endpoint to listen on (default: a free loopback port)")
+
+
+def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
+    """The config file (if any), then the command-line options over it."""
+    base = load_config(args.config) if getattr(args, "config", None) else MatchConfig()
+    values = msgspec.structs.asdict(base)
+    fields = ("match_id", "duration", "seed", "mode", "speed", "deadline_ms", "loss", "delay_ms",
+              "log_path", "summary_json")
+    for name in fields:
+        value = getattr(args, name, None)
+        if value is not None:
+            values["duration_s" if name == "duration" else name] = value
+    if getattr(args, "players", None):
+        values["players"] = parse_players(args.players)
+    values.update(overrides)
+    try:
+        return msgspec.convert(values, MatchConfig)
+    except msgspec.ValidationError as error:
+        raise ConfigError(str(error)) from None
+
+
+def _setup_logging(verbose: bool = True) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+
+
+def cmd_world(args: argparse.Namespace) -> int:
+    from match_runtime.transport import open_session
+    from world_sim.server import WorldServer
+
+    config = config_from_args(args)
+    with open_session(connect=args.connect, listen=args.listen) as session:
+        server = WorldServer(config, session)
+        signal.signal(signal.SIGTERM, lambda *_: server.request_stop("terminated"))
+        signal.signal(signal.SIGINT, lambda *_: server.request_stop("interrupted"))
+        return server.run()
+
+
+def cmd_gc(args: argparse.Namespace) -> int:
+    from game_controller.process import run_gc
+    from match_runtime.transport import open_session
+
+    config = config_from_args(args)
+    with open_session(connect=args.connect, listen=args.listen) as session:
+        return run_gc(session, config)
+
+
+def cmd_robot(args: argparse.Namespace) -> int:
+    from match_runtime.transport import open_session
+    from robot_agent.process import run_robot
+
+    config = config_from_args(args)
+    if (args.team, args.player) not in config.robots():
+        raise ConfigError(f"robot {args.team}.{args.player} is not in a {config.players[0]}v{config.players[1]} match")
+    with open_session(connect=args.connect, listen=args.listen) as session:
+        return run_robot(session, config, args.team, args.player, args.incarnation)
+
+
+def cmd_match(args: argparse.Namespace) -> int:
+    from match_runtime.progress import run_match
+
+    defaults = {}
+    if not args.match_id and not args.config:
+        defaults["match_id"] = f"m{os.getpid()}"
+    config = config_from_args(args, **defaults)
+    run_dir = Path(args.run_dir or Path("runs") / config.match_id)
+    if config.log_path is None:
+        config = msgspec.structs.replace(config, log_path=str(run_dir / "match.mcap"))
+    return run_match(config, run_dir, router=args.router, restart_crashed=args.restart_crashed,
+                     headless=args.headless)
+
+
+def cmd_log_digest(args: argparse.Namespace) -> int:
+    from match_runtime.recorder import log_digest
+
+    print(log_digest(args.path))
+    return 0
+
+
+def cmd_bench_match(args: argparse.Namespace) -> int:
+    from match_runtime.bench import bench_match, write_result
+
+    write_result(bench_match(args.players, args.duration, args.seed), args.json)
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from dashboards.meshcat_view import run_view
+    from match_runtime.transport import open_session
+
+    config = config_from_args(args)
+    with open_session(connect=args.connect, listen=args.listen) as session:
+        return run_view(session, config, args.url_file)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="spl", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    match = sub.add_parser("match", help="start and supervise a whole match")
+    _add_match_options(match)
+    match.add_argument("--headless", action="store_true", help="no viewer; a progress line every few sim seconds")
+    match.add_argument("--router", help="use this zenoh router instead of loopback peers")
+    match.add_argument("--restart-crashed", action="store_true", help="restart robot processes that die")
+    match.add_argument("--run-dir", help="folder for process logs (default runs/<match id>)")
+    match.set_defaults(func=cmd_match)
+
+    world = sub.add_parser("world", help="the world server (sim clock, physics, network, log)")
+    _add_match_options(world)
+    _add_connection(world)
+    world.set_defaults(func=cmd_world)
+
+    gc = sub.add_parser("gc", help="the game controller")
+    _add_match_options(gc)
+    _add_connection(gc)
+    gc.set_defaults(func=cmd_gc)
+
+    robot = sub.add_parser("robot", help="one robot process")
+    robot.add_argument("--team", type=int, required=True)
+    robot.add_argument("--player", type=int, required=True)
+    robot.add_argument("--incarnation", type=int, default=0, help="restart count (set by spl match)")
+    _add_match_options(robot)
+    _add_connection(robot)
+    robot.set_defaults(func=cmd_robot)
+
+    view = sub.add_parser("view", help="meshcat live 3D view (prints its URL first)")
+    _add_match_options(view)
+    _add_connection(view)
+    view.add_argument("--url-file", type=Path, help="also write the URL into this file")
+    view.set_defaults(func=cmd_view)
+
+    log_cmd = sub.add_parser("log", help="match log tools")
+    log_sub = log_cmd.add_subparsers(dest="log_command", required=True)
+    digest = log_sub.add_parser("digest", help="hash of the log content, without wall-clock data")
+    digest.add_argument("path", type=Path)
+    digest.set_defaults(func=cmd_log_digest)
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True)
+    bench_match = bench_sub.add_parser("match", help="lockstep match as fast as possible")
+    bench_match.add_argument("--players", default="1v1")
+    bench_match.add_argument("--duration", type=float, default=20.0)
+    bench_match.add_argument("--seed", type=int, default=1)
+    bench_match.add_argument("--json", type=Path)
+    bench_match.set_defaults(func=cmd_bench_match)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _setup_logging()
+    try:
+        return args.func(args)
+    except ConfigError as error:
+        print(f"spl {args.command}: configuration error: {error}", file=sys.stderr)
+        return EXIT_CONFIG
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""``spl robot``: one robot's OS process, a thin adapter between zenoh and the stack."""
+
+from __future__ import annotations
+
+import os
+
+import zenoh
+
+from match_runtime import codec
+from match_runtime import messages as m
+from match_runtime.config import MatchConfig
+from match_runtime.keys import KeySpace
+from match_runtime.participant import ParticipantLoop
+from robot_agent.stack import RobotStack
+
+
+def merge_skipped_frames(frames: list[m.SensorFrame]) -> m.SensorFrame:
+    """A robot that fell behind runs only the newest frame but keeps every packet it got."""
+    newest = frames[-1]
+    if len(frames) == 1:
+        return newest
+    team_messages = [d for frame in frames for d in frame.team_messages]
+    gc_packets = [p for frame in frames for p in frame.gc_packets]
+    snapshot = next((f.snapshot for f in reversed(frames) if f.snapshot is not None), None)
+    cognition = any(frame.cognition for frame in frames)
+    return m.SensorFrame(newest.tick, newest.sim_time_ms, cognition, newest.fallen,
+                         team_messages, gc_packets, snapshot)
+
+
+def run_robot(session: zenoh.Session, config: MatchConfig, team: int, player: int,
+              incarnation: int = 0) -> int:
+    keys = KeySpace(config.match_id)
+    stack = RobotStack(team, player, config.seed, config)
+    loop: ParticipantLoop
+
+    def compute(frames: list[m.SensorFrame]) -> m.RobotAnswer:
+        frame = merge_skipped_frames(frames)
+        out = stack.tick(frame)
+        dropped = dict(out.dropped)
+        for key, count in loop.drops.counts().items():
+            dropped[key] = dropped.get(key, 0) + count
+        return m.RobotAnswer(frame.tick, team, player, incarnation, out.motion, out.team_message,
+                             out.gc_return, out.beliefs, dropped)
+
+    loop = ParticipantLoop(
+        session, input_key=keys.robot_sensors(team, player), input_codec=codec.SENSOR_FRAME,
+        answer_key=keys.robot_answer(team, player), answer_codec=codec.ROBOT_ANSWER,
+        hello_key=keys.robot_hello(team, player),
+        hello=m.Hello("robot", team, player, os.getpid(), incarnation),
+        status_key=keys.match_status, compute=compute)
+    loop.install_signal_handlers()
+    return loop.run()
