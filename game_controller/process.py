@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 
 import zenoh
@@ -13,6 +14,8 @@ from match_runtime.config import MatchConfig
 from match_runtime.keys import KeySpace
 from match_runtime.participant import ParticipantLoop
 
+log = logging.getLogger(__name__)
+
 
 def run_gc(session: zenoh.Session, config: MatchConfig) -> int:
     keys = KeySpace(config.match_id)
@@ -23,7 +26,10 @@ def run_gc(session: zenoh.Session, config: MatchConfig) -> int:
         answers = []
         for inp in inputs:
             for command in inp.commands:
-                rules.apply(command)
+                try:
+                    rules.apply(command)
+                except ValueError as error:  # a bad manual command must not stop the GC
+                    log.warning("ignoring game-controller command %r: %s", command, error)
             answers.append(rules.step(inp))
         last = answers[-1]
         packet = next((a.control_packet for a in reversed(answers) if a.control_packet), None)

@@ -70,6 +70,7 @@ class Child:
     crashes: int = 0
     restarts: int = 0
     robot: tuple[int, int] | None = None
+    restart_requested: bool = False
 
 
 @dataclass
@@ -166,7 +167,8 @@ class MatchSupervisor:
 
     def _robot_died(self, child: Child) -> None:
         child.crashes += 1
-        restart = self.restart_crashed and child.restarts < MAX_RESTARTS
+        restart = child.restart_requested or (self.restart_crashed and child.restarts < MAX_RESTARTS)
+        child.restart_requested = False
         team, player = child.robot
         try:
             reply = self.control(m.ParticipantDown(team, player, f"exit code {child.exit_code}", restart))
@@ -212,6 +214,11 @@ class MatchSupervisor:
         child = self.children[f"robot_{team}_{player}"]
         if child.process is not None and child.exit_code is None:
             os.kill(child.process.pid, signum)
+
+    def restart_robot(self, team: int, player: int) -> None:
+        """Kill a robot process and start a new incarnation of it (as a crash would)."""
+        self.children[f"robot_{team}_{player}"].restart_requested = True
+        self.kill_robot(team, player)
 
     def robot_pid(self, team: int, player: int) -> int | None:
         child = self.children[f"robot_{team}_{player}"]
