@@ -17,9 +17,11 @@ from match_runtime.participant import ParticipantLoop
 log = logging.getLogger(__name__)
 
 
-def run_gc(session: zenoh.Session, config: MatchConfig) -> int:
+def run_gc(session: zenoh.Session, config: MatchConfig, incarnation: int = 0) -> int:
+    """A restarted GC (``incarnation`` > 0) starts its rules from Initial: state is lost."""
     keys = KeySpace(config.match_id)
     rules = GameControllerRules(config)
+    loop: ParticipantLoop
 
     def compute(inputs: list[m.GcInput]) -> m.GcAnswer:
         """Every input is stepped (facts last one tick); a late GC merges its answers."""
@@ -34,11 +36,11 @@ def run_gc(session: zenoh.Session, config: MatchConfig) -> int:
         last = answers[-1]
         packet = next((a.control_packet for a in reversed(answers) if a.control_packet), None)
         requests = [request for answer in answers for request in answer.requests]
-        return m.GcAnswer(last.tick, packet, requests, last.score, last.state)
+        return m.GcAnswer(last.tick, packet, requests, last.score, last.state, loop.drops.counts())
 
     loop = ParticipantLoop(
         session, input_key=keys.gc_input, input_codec=codec.GC_INPUT,
         answer_key=keys.gc_answer, answer_codec=codec.GC_ANSWER, hello_key=keys.gc_hello,
-        hello=m.Hello("gc", 0, 0, os.getpid(), 0), status_key=keys.match_status, compute=compute)
+        hello=m.Hello("gc", 0, 0, os.getpid(), incarnation), status_key=keys.match_status, compute=compute)
     loop.install_signal_handlers()
     return loop.run()

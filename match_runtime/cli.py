@@ -81,7 +81,7 @@ def cmd_gc(args: argparse.Namespace) -> int:
 
     config = config_from_args(args)
     with open_session(connect=args.connect, listen=args.listen) as session:
-        return run_gc(session, config)
+        return run_gc(session, config, args.incarnation)
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
@@ -150,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     world.set_defaults(func=cmd_world)
 
     gc = sub.add_parser("gc", help="the game controller")
+    gc.add_argument("--incarnation", type=int, default=0, help="restart count (set by spl match)")
     _add_match_options(gc)
     _add_connection(gc)
     gc.set_defaults(func=cmd_gc)

@@ -26,7 +26,7 @@ import zenoh
 
 from match_runtime import codec
 from match_runtime import messages as m
-from match_runtime.config import MatchConfig, save_config
+from match_runtime.config import MOTION_TICK_MS, MatchConfig, save_config
 from match_runtime.keys import KeySpace
 from match_runtime.transport import decoding_handler, free_loopback_port, open_session, query
 
@@ -69,7 +69,7 @@ class Child:
     incarnation: int = 0
     crashes: int = 0
     restarts: int = 0
-    robot: tuple[int, int] | None = None
+    participant: tuple[int, int] | None = None  # (team, player) of a robot, (0, 0) for the GC
     restart_requested: bool = False
 
 
@@ -108,10 +108,10 @@ class MatchSupervisor:
         base = spl_command()
         common = ["--config", str(self.config_path), "--connect", self.endpoint]
         self._add(Child("world", base + ["world", *common]))
-        self._add(Child("gc", base + ["gc", *common]))
+        self._add(Child("gc", base + ["gc", *common], participant=(0, 0)))
         for team, player in self.config.robots():
             argv = base + ["robot", "--team", str(team), "--player", str(player), *common]
-            self._add(Child(f"robot_{team}_{player}", argv, robot=(team, player)))
+            self._add(Child(f"robot_{team}_{player}", argv, participant=(team, player)))
         if self.view:
             self._add(Child("view", base + ["view", *common, "--url-file", str(self.view_url_file)]))
         for child in self.children.values():
@@ -121,7 +121,7 @@ class MatchSupervisor:
         self.children[child.name] = child
 
     def _spawn(self, child: Child) -> None:
-        argv = child.argv + (["--incarnation", str(child.incarnation)] if child.robot else [])
+        argv = child.argv + (["--incarnation", str(child.incarnation)] if child.participant else [])
         log_file = open(self.run_dir / f"{child.name}.log", "ab")
         child.process = subprocess.Popen(
             argv, stdin=subprocess.DEVNULL, stdout=log_file, stderr=subprocess.STDOUT,
@@ -157,30 +157,35 @@ class MatchSupervisor:
         for child in list(self.children.values()):
             if not self._reap(child):
                 continue
+            finishing = self.world_exit is not None or (self.last_status is not None and self.last_status.finished)
             if child.name == "world":
                 self.world_exit = child.exit_code
-            elif child.robot is not None and self.world_exit is None:
-                self._robot_died(child)
-            elif child.name == "gc" and self.world_exit is None:
-                self.event(f"game controller exited with {child.exit_code}")
+            elif finishing:
+                continue  # participants leave on their own once the match is over
+            elif child.participant is not None:
+                self._participant_died(child)
+            else:
+                self.event(f"{child.name} exited with code {child.exit_code}")
         return self.world_exit is None
 
-    def _robot_died(self, child: Child) -> None:
+    def _participant_died(self, child: Child) -> None:
+        """Tell the world at once (lockstep stops waiting), then restart if asked to."""
         child.crashes += 1
         restart = child.restart_requested or (self.restart_crashed and child.restarts < MAX_RESTARTS)
         child.restart_requested = False
-        team, player = child.robot
+        team, player = child.participant
+        name = "game controller" if team == 0 else f"robot {team}.{player}"
         try:
             reply = self.control(m.ParticipantDown(team, player, f"exit code {child.exit_code}", restart))
-            when = f"at sim {reply.tick * 10 / 1000:.2f} s"
+            when = f"at sim {reply.tick * MOTION_TICK_MS / 1000:.2f} s"
         except (TimeoutError, RuntimeError):
             when = "(world did not answer)"
-        self.event(f"robot {team}.{player} died with exit code {child.exit_code} {when}")
+        self.event(f"{name} died with exit code {child.exit_code} {when}")
         if restart:
             child.restarts += 1
             child.incarnation += 1
             self._spawn(child)
-            self.event(f"robot {team}.{player} restarted (incarnation {child.incarnation})")
+            self.event(f"{name} restarted (incarnation {child.incarnation})")
 
     def event(self, text: str) -> None:
         with self._lock:
@@ -278,8 +283,9 @@ class MatchSupervisor:
             "sim_seconds": status.sim_time_ms / 1000 if status else 0.0,
             "wall_seconds": status.wall_seconds if status else 0.0,
             "real_time_factor": status.real_time_factor if status else 0.0,
-            "robots": [{"team": c.robot[0], "player": c.robot[1], "crashes": c.crashes,
-                        "restarts": c.restarts} for c in self.children.values() if c.robot],
+            "robots": [{"team": c.participant[0], "player": c.participant[1], "crashes": c.crashes,
+                        "restarts": c.restarts} for c in self.children.values()
+                       if c.participant and c.participant[0] != 0],
             "messages": {}, "dropped": {}, "exit_reason": reason, "events": self.events,
         }
         Path(self.config.summary_json).write_text(json.dumps(summary, indent=2) + "\n")

@@ -216,7 +216,8 @@ class GcAnswer(Struct, frozen=True):
     control_packet: bytes | None  # broadcast to every robot when present
     requests: list[TeleportRobot | PlaceBall]  # ball and robot placement by the referee
     score: tuple[int, int]  # team 1 first
-    state: str  # "initial", "ready", "set", "playing", "finished"
+    state: str  # "initial", "standby", "ready", "set", "playing", "finished"
+    dropped: dict[str, int] = {}  # cumulative malformed messages per key, seen by the GC
 
 
 # --------------------------------------------------------------------------- world -> all

@@ -19,7 +19,7 @@ import zenoh
 
 from match_runtime import codec
 from match_runtime import messages as m
-from match_runtime.transport import decoding_handler
+from match_runtime.transport import declare_publisher, decoding_handler
 
 log = logging.getLogger(__name__)
 
@@ -41,8 +41,8 @@ class ParticipantLoop:
         self._answered_tick = -1
         self._answer_payload: bytes | None = None
         self.exit_reason = ""
-        self._answer_pub = session.declare_publisher(answer_key)
-        self._hello_pub = session.declare_publisher(hello_key)
+        self._answer_pub = declare_publisher(session, answer_key)
+        self._hello_pub = declare_publisher(session, hello_key)
         self._subs = [
             session.declare_subscriber(input_key, decoding_handler(input_codec, self.drops, self._on_input)),
             session.declare_subscriber(status_key, decoding_handler(codec.MATCH_STATUS, self.drops, self._on_status)),

@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import msgspec
-from mcap.reader import make_reader
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from match_runtime.keys import ROOT
@@ -80,6 +82,20 @@ def relative_topic(topic: str) -> str:
     return parts[2] if len(parts) == 3 and parts[0] == ROOT else topic
 
 
+def iter_log(path: str | Path):
+    """(channel, message) in file order; a log cut short by a crash yields what was flushed."""
+    channels: dict[int, Channel] = {}
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    yield channels[record.channel_id], record
+        except (McapError, EOFError):
+            return
+
+
 def log_digest(path: str | Path) -> str:
     """SHA-256 over (topic without match id, sim time, payload) of every sim-clock message.
 
@@ -87,24 +103,21 @@ def log_digest(path: str | Path) -> str:
     compares match content only.
     """
     digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
-        for _schema, channel, message in reader.iter_messages(log_time_order=False):
-            if channel.metadata.get("clock") == "wall":
-                continue
-            topic = relative_topic(channel.topic).encode()
-            digest.update(len(topic).to_bytes(4, "little") + topic)
-            digest.update(message.log_time.to_bytes(8, "little"))
-            digest.update(len(message.data).to_bytes(4, "little") + message.data)
+    for channel, message in iter_log(path):
+        if channel.metadata.get("clock") == "wall":
+            continue
+        topic = relative_topic(channel.topic).encode()
+        digest.update(len(topic).to_bytes(4, "little") + topic)
+        digest.update(message.log_time.to_bytes(8, "little"))
+        digest.update(len(message.data).to_bytes(4, "little") + message.data)
     return digest.hexdigest()
 
 
 def read_messages(path: str | Path, topic_suffix: str | None = None) -> list[tuple[str, int, dict]]:
     """(relative topic, sim ms, decoded JSON) of the log's messages, in file order."""
     out = []
-    with open(path, "rb") as stream:
-        for _schema, channel, message in make_reader(stream).iter_messages(log_time_order=False):
-            topic = relative_topic(channel.topic)
-            if topic_suffix is None or topic.endswith(topic_suffix):
-                out.append((topic, message.log_time // NS_PER_MS, msgspec.json.decode(message.data)))
+    for channel, message in iter_log(path):
+        topic = relative_topic(channel.topic)
+        if topic_suffix is None or topic.endswith(topic_suffix):
+            out.append((topic, message.log_time // NS_PER_MS, msgspec.json.decode(message.data)))
     return out

@@ -43,6 +43,13 @@ def open_session(connect: str | None = None, listen: str | None = None) -> zenoh
     return zenoh.open(session_config(connect, listen))
 
 
+def declare_publisher(session: zenoh.Session, key: str, drop_when_congested: bool = False) -> zenoh.Publisher:
+    """Tick traffic must not vanish silently (zenoh's default drops when congested);
+    only realtime frames to robots may, as a real network would."""
+    control = zenoh.CongestionControl.DROP if drop_when_congested else zenoh.CongestionControl.BLOCK
+    return session.declare_publisher(key, congestion_control=control)
+
+
 def decoding_handler(
     codec: Codec, drops: DropCounter, on_message: Callable[[str, Any], None]
 ) -> Callable[[zenoh.Sample], None]:

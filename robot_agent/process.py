@@ -31,19 +31,20 @@ def run_robot(session: zenoh.Session, config: MatchConfig, team: int, player: in
               incarnation: int = 0) -> int:
     keys = KeySpace(config.match_id)
     stack = RobotStack(team, player, config.seed, config)
+    sensors_key = keys.robot_sensors(team, player)
     loop: ParticipantLoop
 
     def compute(frames: list[m.SensorFrame]) -> m.RobotAnswer:
         frame = merge_skipped_frames(frames)
         out = stack.tick(frame)
-        dropped = dict(out.dropped)
-        for key, count in loop.drops.counts().items():
-            dropped[key] = dropped.get(key, 0) + count
+        # bad packets inside frames are counted under the key they came on, by kind
+        dropped = {f"{sensors_key}#{kind}": count for kind, count in out.dropped.items() if count}
+        dropped.update(loop.drops.counts())
         return m.RobotAnswer(frame.tick, team, player, incarnation, out.motion, out.team_message,
                              out.gc_return, out.beliefs, dropped)
 
     loop = ParticipantLoop(
-        session, input_key=keys.robot_sensors(team, player), input_codec=codec.SENSOR_FRAME,
+        session, input_key=sensors_key, input_codec=codec.SENSOR_FRAME,
         answer_key=keys.robot_answer(team, player), answer_codec=codec.ROBOT_ANSWER,
         hello_key=keys.robot_hello(team, player),
         hello=m.Hello("robot", team, player, os.getpid(), incarnation),

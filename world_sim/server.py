@@ -32,7 +32,7 @@ from match_runtime.config import COGNITION_EVERY_TICKS, MOTION_TICK_MS, MatchCon
 from match_runtime.field import sideline_pose
 from match_runtime.keys import KeySpace, parse_robot_key
 from match_runtime.recorder import MatchRecorder
-from match_runtime.transport import decoding_handler
+from match_runtime.transport import declare_publisher, decoding_handler
 from world_sim.channel import ChannelModel, LinkParams
 from world_sim.physics import PhysicsWorld
 from world_sim.referee_facts import RefereeFactsTracker
@@ -116,11 +116,12 @@ class WorldServer:
     # ------------------------------------------------------------------ zenoh wiring
     def _declare(self) -> None:
         keys, session = self.keys, self.session
-        self._sensor_pubs = {rid: session.declare_publisher(keys.robot_sensors(*rid))
+        realtime = self.config.mode == "realtime"
+        self._sensor_pubs = {rid: declare_publisher(session, keys.robot_sensors(*rid), drop_when_congested=realtime)
                              for rid in self.robot_ids}
-        self._gc_input_pub = session.declare_publisher(keys.gc_input)
-        self._truth_pub = session.declare_publisher(keys.ground_truth)
-        self._status_pub = session.declare_publisher(keys.match_status)
+        self._gc_input_pub = declare_publisher(session, keys.gc_input)
+        self._truth_pub = declare_publisher(session, keys.ground_truth, drop_when_congested=True)
+        self._status_pub = declare_publisher(session, keys.match_status)
         self._subscribers = [
             session.declare_subscriber(keys.robot_answer_any,
                                        decoding_handler(codec.ROBOT_ANSWER, self.drops, self._on_robot_answer)),
@@ -224,9 +225,9 @@ class WorldServer:
                 participant.incarnation = max(participant.incarnation, hello.incarnation)
                 participant.answers.clear()
                 participant.last_answer = None
-            if self.recorder is not None:
-                self._record(self.keys.gc_hello if participant.team == 0
-                             else self.keys.robot_hello(hello.team, hello.player), hello)
+            # joins depend on process start-up timing (and carry a pid): not match content
+            self._record(self.keys.gc_hello if participant.team == 0
+                         else self.keys.robot_hello(hello.team, hello.player), hello, wall_clock=True)
 
     def wait_for_participants(self) -> bool:
         deadline = time.monotonic() + self.config.startup_timeout_s
@@ -340,6 +341,7 @@ class WorldServer:
         gc = self.participants[GC]
         if gc.fresh is not None:
             answer = gc.fresh
+            gc.dropped = answer.dropped
             self._record(self.keys.gc_answer, answer)
             if answer.control_packet is not None:
                 arrival = self.sim_time_ms + max(MOTION_TICK_MS, self.config.gc_delay_ms)
