@@ -11,20 +11,8 @@ from match_runtime import messages as m
 from match_runtime.config import MatchConfig
 from match_runtime.keys import KeySpace
 from match_runtime.participant import ParticipantLoop
+from robot_agent.hardware.sensor_frames import merge_skipped_frames
 from robot_agent.stack import RobotStack
-
-
-def merge_skipped_frames(frames: list[m.SensorFrame]) -> m.SensorFrame:
-    """A robot that fell behind runs only the newest frame but keeps every packet it got."""
-    newest = frames[-1]
-    if len(frames) == 1:
-        return newest
-    team_messages = [d for frame in frames for d in frame.team_messages]
-    gc_packets = [p for frame in frames for p in frame.gc_packets]
-    snapshot = next((f.snapshot for f in reversed(frames) if f.snapshot is not None), None)
-    cognition = any(frame.cognition for frame in frames)
-    return m.SensorFrame(newest.tick, newest.sim_time_ms, cognition, newest.fallen,
-                         team_messages, gc_packets, snapshot)
 
 
 def run_robot(session: zenoh.Session, config: MatchConfig, team: int, player: int,

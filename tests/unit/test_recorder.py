@@ -32,3 +32,15 @@ def test_digest_ignores_wall_clock_and_match_id_but_not_content(tmp_path):
     write(tmp_path / "c.mcap", "m1", 3.0, payload_x=1.5)
     assert log_digest(tmp_path / "a.mcap") == log_digest(tmp_path / "b.mcap")
     assert log_digest(tmp_path / "a.mcap") != log_digest(tmp_path / "c.mcap")
+
+
+def test_log_cut_short_by_a_crash_is_readable_up_to_the_last_flush(tmp_path):
+    import shutil
+
+    recorder = MatchRecorder(tmp_path / "live.mcap", "m1")
+    for tick in range(10):
+        recorder.record("spl/m1/world/control", tick * 10, m.PlaceBall(float(tick), 0.0))
+    recorder.flush()
+    recorder.record("spl/m1/world/control", 100, m.PlaceBall(10.0, 0.0))
+    shutil.copy(tmp_path / "live.mcap", tmp_path / "crashed.mcap")  # no footer, last chunk unwritten
+    assert [data["x_mm"] for _t, _s, data in read_messages(tmp_path / "crashed.mcap")] == list(range(10))

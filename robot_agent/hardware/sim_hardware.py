@@ -1,0 +1,58 @@
+"""Simulated hardware layer: a SensorFrame in, the cycles' input representations out.
+
+This is the robot's NaoQi/LoLA-and-sockets layer in simulation. Every tick it provides
+FrameInfo and FallDownState; game-controller packets and team messages are buffered like
+a socket and handed over on the next cognition tick. On cognition ticks it also renders
+the percepts (PerceptOracle) from the scene snapshot. It is the only code above the world
+that sees the snapshot; nothing it returns carries ground truth.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from match_runtime.messages import SensorFrame, TeamMessageDelivery
+from robot_agent.hardware.percept_oracle import PerceptOracle
+from robot_agent.representations import (
+    BallPercepts,
+    FallDownState,
+    FrameInfo,
+    GameControllerPackets,
+    GoalPostPercepts,
+    LineCrossingPercepts,
+    ReceivedTeamMessages,
+    RobotPercepts,
+)
+
+_NO_PERCEPTS = (BallPercepts(), GoalPostPercepts(), LineCrossingPercepts(), RobotPercepts())
+
+
+class SimHardware:
+    # Provided on every tick, read by both cycles.
+    TICK_PROVIDES: tuple[type, ...] = (FrameInfo, FallDownState)
+    # Provided on cognition ticks only.
+    COGNITION_PROVIDES: tuple[type, ...] = (GameControllerPackets, ReceivedTeamMessages,
+                                            BallPercepts, GoalPostPercepts, LineCrossingPercepts,
+                                            RobotPercepts)
+
+    def __init__(self, oracle: PerceptOracle) -> None:
+        self.oracle = oracle
+        self._gc_packets: list[bytes] = []
+        self._team_messages: list[TeamMessageDelivery] = []
+        self._upright = FallDownState(fallen=False)
+        self._down = FallDownState(fallen=True)
+
+    def sense(self, frame: SensorFrame) -> tuple[Any, ...]:
+        """The representations this frame provides (the cognition ones on cognition ticks)."""
+        tick = (FrameInfo(tick=frame.tick, time_ms=frame.sim_time_ms),
+                self._down if frame.fallen else self._upright)
+        self._gc_packets.extend(frame.gc_packets)
+        self._team_messages.extend(frame.team_messages)
+        if not frame.cognition:
+            return tick
+        gc = GameControllerPackets(packets=tuple(self._gc_packets))
+        team = ReceivedTeamMessages(messages=tuple(self._team_messages))
+        self._gc_packets.clear()
+        self._team_messages.clear()
+        percepts = _NO_PERCEPTS if frame.snapshot is None else self.oracle.perceive(frame.snapshot)
+        return tick + (gc, team) + percepts

@@ -1,0 +1,1 @@
+"""Modules of the robot stack, one per file, named after what they provide."""

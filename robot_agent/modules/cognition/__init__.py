@@ -1,0 +1,1 @@
+"""Cognition-cycle modules (every third motion tick)."""

@@ -1,0 +1,127 @@
+"""TeamMessageProvider: decides when this robot spends a team message, and encodes it.
+
+The SPL budget is about one message per second for the whole team (1200 per game), so a
+robot gets ``team_messages_per_s / players`` of it (default 0.95/s for the team, a 5 %
+margin), enforced by a token bucket in sim time: it never sends more than its share plus
+the bucket's capacity. Within that it sends a heartbeat
+every ``heartbeat_interval_ms`` (default: 1.5 times the share's interval, leaving a third
+for events), and sooner (but not within ``min_interval_ms``) when what it says changed
+much: the ball moved, was found or lost, the robot moved far, fell or got up. Nothing is
+sent outside Ready/Set/Playing/Standby, while penalized, or when the GameController
+reports the team's remaining budget at or below the reserve.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+from msgspec import Struct
+
+from match_runtime.messages import RobotBeliefs
+from robot_agent.framework import Inputs, Module, ModuleContext
+from robot_agent.representations import (
+    ROLE_CODES,
+    BallModel,
+    FallDownState,
+    FrameInfo,
+    GameState,
+    RobotPose,
+    TeamMessageOutput,
+)
+from teamcomm import team_message
+
+log = logging.getLogger(__name__)
+
+_SENDING_STATES = frozenset(("ready", "set", "playing", "standby"))
+_NOTHING = TeamMessageOutput()
+
+
+class TeamMessageParameters(Struct, frozen=True, forbid_unknown_fields=True):
+    team_messages_per_s: float = 0.95  # the whole team's rate (budget: 1200 per 1200 s)
+    burst_messages: float = 2.0  # token-bucket capacity
+    heartbeat_interval_ms: int | None = None  # None: 1.5 / (this robot's share)
+    min_interval_ms: int = 1000
+    ball_change_mm: float = 500.0
+    pose_change_mm: float = 1000.0
+    ball_lost_ms: int = 3000  # a ball older than this counts as lost (an event when it changes)
+    budget_reserve: int = 10  # stop when the GameController's remaining budget is this low
+
+    def __post_init__(self) -> None:
+        if self.team_messages_per_s <= 0 or self.burst_messages < 1:
+            raise ValueError("team_messages_per_s must be > 0 and burst_messages >= 1")
+        if self.min_interval_ms < 0 or (self.heartbeat_interval_ms is not None
+                                        and self.heartbeat_interval_ms <= 0):
+            raise ValueError("intervals must be positive")
+
+
+class TeamMessageProvider(Module):
+    REQUIRES = (RobotPose, BallModel, GameState, FallDownState, FrameInfo, RobotBeliefs)
+    PROVIDES = (TeamMessageOutput,)
+    Parameters = TeamMessageParameters
+
+    def __init__(self, params: TeamMessageParameters, context: ModuleContext) -> None:
+        super().__init__(params, context)
+        players = context.config.players[context.team - 1]
+        self.team_number = context.config.team_numbers[context.team - 1]
+        self.rate_per_ms = params.team_messages_per_s / players / 1000.0
+        self.heartbeat_ms = (params.heartbeat_interval_ms if params.heartbeat_interval_ms
+                             else 1.5 / self.rate_per_ms)
+        self.tokens = params.burst_messages
+        self.sent = 0
+        self._last_time_ms: int | None = None
+        self._last_sent_ms: int | None = None
+        self._last_said: team_message.TeamMessage | None = None
+
+    def provide(self, inputs: Inputs) -> TeamMessageOutput:
+        now = inputs[FrameInfo].time_ms
+        if self._last_time_ms is not None:
+            self.tokens = min(self.params.burst_messages,
+                              self.tokens + (now - self._last_time_ms) * self.rate_per_ms)
+        self._last_time_ms = now
+        game = inputs[GameState]
+        if (game.state not in _SENDING_STATES or game.penalized or self.tokens < 1.0
+                or 0 <= game.message_budget <= self.params.budget_reserve):
+            return _NOTHING
+        message = self._message(inputs, now)
+        since = math.inf if self._last_sent_ms is None else now - self._last_sent_ms
+        if not (since >= self.heartbeat_ms
+                or (since >= self.params.min_interval_ms and self._changed(message))):
+            return _NOTHING
+        try:
+            payload = team_message.encode(message)
+        except team_message.TeamMessageError as error:  # a bug, never the world's fault
+            log.error("player %d.%d: cannot encode team message: %s",
+                      self.context.team, self.context.player, error)
+            return _NOTHING
+        self.tokens -= 1.0
+        self.sent += 1
+        self._last_sent_ms = now
+        self._last_said = message
+        return TeamMessageOutput(payload=payload)
+
+    def _message(self, inputs: Inputs, now: int) -> team_message.TeamMessage:
+        pose = inputs[RobotPose]
+        ball = inputs[BallModel]
+        role = inputs[RobotBeliefs].role
+        bx, by = ball.position_field_mm if ball.known else (0.0, 0.0)
+        vx, vy = ball.velocity_field_mmps if ball.known else (0.0, 0.0)
+        return team_message.TeamMessage(
+            team=self.team_number, player=self.context.player, timestamp_ms=now,
+            x_mm=pose.pose_field.x_mm, y_mm=pose.pose_field.y_mm,
+            theta_rad=pose.pose_field.theta_rad, pose_quality=pose.quality,
+            ball_x_mm=bx, ball_y_mm=by, ball_vx_mmps=vx, ball_vy_mmps=vy,
+            ball_age_ms=ball.age_ms, fallen=inputs[FallDownState].fallen,
+            role=ROLE_CODES.get(role, 0) if role else 0)
+
+    def _changed(self, message: team_message.TeamMessage) -> bool:
+        said = self._last_said
+        if said is None:
+            return True
+        p = self.params
+        said_ball = 0 <= said.ball_age_ms <= p.ball_lost_ms
+        has_ball = 0 <= message.ball_age_ms <= p.ball_lost_ms
+        return (said_ball != has_ball or said.fallen != message.fallen
+                or (has_ball and math.hypot(message.ball_x_mm - said.ball_x_mm,
+                                            message.ball_y_mm - said.ball_y_mm) > p.ball_change_mm)
+                or math.hypot(message.x_mm - said.x_mm, message.y_mm - said.y_mm) > p.pose_change_mm)

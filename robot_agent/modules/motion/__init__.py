@@ -1,0 +1,1 @@
+"""Motion-cycle modules (100 Hz)."""

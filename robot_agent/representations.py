@@ -1,0 +1,222 @@
+"""Representations: the plain typed data modules exchange through the blackboard.
+
+Each is a frozen msgspec Struct keyed on the blackboard by its type; units and frames are
+in the field names (``_mm``, ``_mmps``, ``_rad``, ``_ms`` of sim time; ``_robot`` is the
+robot's ground frame, x forward, y left; ``_field`` the field frame of
+match_runtime.messages). Every representation has defaults, so that a cycle reading one
+the other cycle has not provided yet sees a neutral value (stand, unknown, nothing seen).
+
+``messages.MotionOutput`` and ``messages.RobotBeliefs`` are provided as representations
+too: they are what the stack hands back to the world.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from msgspec import Struct
+
+from match_runtime.messages import KickRequest, Pose2D, TeamMessageDelivery
+
+Vec2 = tuple[float, float]
+Cov2 = tuple[float, float, float]  # xx, xy, yy of a 2D covariance (mm^2)
+
+ZERO_POSE = Pose2D(0.0, 0.0, 0.0)
+
+GameStateName = Literal["initial", "ready", "set", "playing", "finished", "standby"]
+GoalPostSide = Literal["left", "right", "unknown"]  # as the robot sees the goal
+LineCrossingKind = Literal["L", "T", "X"]
+MotionKind = Literal["stand", "walk_speed", "walk_to", "kick"]
+
+# Team-internal role codes carried in team messages (0: none).
+ROLE_CODES = {"keeper": 1, "striker": 2, "supporter": 3}
+
+
+class Representation(Struct, frozen=True, kw_only=True):
+    """Base of all representations (frozen, keyword construction)."""
+
+
+# --------------------------------------------------------------------------- hardware layer
+class FrameInfo(Representation):
+    """The current motion tick; every tick, read by both cycles."""
+
+    tick: int = -1
+    time_ms: int = 0  # sim time
+
+
+class FallDownState(Representation):
+    fallen: bool = False
+
+
+class GameControllerPackets(Representation):
+    """Raw RoboCupGameControlData received since the previous cognition cycle."""
+
+    packets: tuple[bytes, ...] = ()
+
+
+class ReceivedTeamMessages(Representation):
+    """Raw team messages delivered since the previous cognition cycle."""
+
+    messages: tuple[TeamMessageDelivery, ...] = ()
+
+
+class BallPercept(Representation):
+    position_robot_mm: Vec2
+    covariance_robot_mm2: Cov2
+
+
+class BallPercepts(Representation):
+    """Ball candidates of this cognition frame (may hold false positives)."""
+
+    balls: tuple[BallPercept, ...] = ()
+
+
+class GoalPostPercept(Representation):
+    position_robot_mm: Vec2
+    covariance_robot_mm2: Cov2
+    side: GoalPostSide = "unknown"
+
+
+class GoalPostPercepts(Representation):
+    posts: tuple[GoalPostPercept, ...] = ()
+
+
+class LineCrossingPercept(Representation):
+    position_robot_mm: Vec2
+    covariance_robot_mm2: Cov2
+    kind: LineCrossingKind
+
+
+class LineCrossingPercepts(Representation):
+    crossings: tuple[LineCrossingPercept, ...] = ()
+
+
+class RobotPercept(Representation):
+    position_robot_mm: Vec2
+    covariance_robot_mm2: Cov2
+    team: int  # jersey colour seen, as the match's team 1 or 2
+    fallen: bool = False
+
+
+class RobotPercepts(Representation):
+    robots: tuple[RobotPercept, ...] = ()
+
+
+# --------------------------------------------------------------------------- motion
+class Speed2D(Struct, array_like=True, frozen=True):
+    x_mmps: float
+    y_mmps: float
+    theta_radps: float
+
+
+ZERO_SPEED = Speed2D(0.0, 0.0, 0.0)
+
+
+class MotionRequest(Representation):
+    """What behaviour asks the motion cycle to do.
+
+    ``walk_speed``: walk at ``speed_robot`` (clipped to the walk's limits).
+    ``walk_to``: walk to ``target_robot`` (a pose relative to the robot when requested).
+    ``kick``: stop, then kick once towards ``kick`` (re-armed when the kind changes).
+    """
+
+    kind: MotionKind = "stand"
+    speed_robot: Speed2D = ZERO_SPEED
+    target_robot: Pose2D = ZERO_POSE
+    kick: KickRequest | None = None
+    head_yaw_rad: float = 0.0
+
+
+class WalkOutput(Representation):
+    torso_delta_robot: Pose2D = ZERO_POSE  # planned displacement over the coming tick
+    speed_robot: Speed2D = ZERO_SPEED
+    kick: KickRequest | None = None  # set on the one tick a kick starts
+    standing: bool = True
+
+
+class Odometry(Representation):
+    """Integrated planned torso motion in the odometry frame (starts at the origin)."""
+
+    pose_odometry: Pose2D = ZERO_POSE
+
+
+class HeadJointRequest(Representation):
+    yaw_rad: float = 0.0
+
+
+# --------------------------------------------------------------------------- cognition
+class GameState(Representation):
+    """The game as this robot knows it from the game controller's packets."""
+
+    state: GameStateName = "initial"
+    game_phase: str = "normal"  # normal, penalty_shoot_out, overtime, timeout
+    set_play: str = "none"  # none, goal_kick, pushing_free_kick, corner_kick, kick_in, penalty_kick
+    first_half: bool = True
+    kicking_team: int = 0  # match team 1 or 2 (kickoff_pose's numbering), 0 none or unknown
+    own_team_index: int = -1  # index of the own team in the packet's teams, -1 unknown
+    own_score: int = 0
+    opponent_score: int = 0
+    secs_remaining: int = 0
+    secondary_time: int = 0
+    penalty: int = 0  # GameController penalty id of this robot, 0 none
+    secs_till_unpenalised: int = 0
+    message_budget: int = -1  # own team's remaining team-message budget, -1 unknown
+    last_packet_ms: int = -1  # sim time of the last valid packet for this team, -1 never
+    packets_received: int = 0  # valid packets for this team
+    dropped_packets: int = 0  # malformed packets, cumulative
+
+    @property
+    def penalized(self) -> bool:
+        return self.penalty != 0
+
+
+class RobotPose(Representation):
+    pose_field: Pose2D = ZERO_POSE
+    std_x_mm: float = 0.0
+    std_y_mm: float = 0.0
+    std_theta_rad: float = 0.0
+    quality: float = 0.0  # 0 lost .. 1 certain
+
+
+class BallModel(Representation):
+    """The filtered ball. ``age_ms`` is -1 (and positions meaningless) until first seen."""
+
+    position_robot_mm: Vec2 = (0.0, 0.0)
+    velocity_robot_mmps: Vec2 = (0.0, 0.0)
+    covariance_robot_mm2: Cov2 = (0.0, 0.0, 0.0)
+    position_field_mm: Vec2 = (0.0, 0.0)
+    velocity_field_mmps: Vec2 = (0.0, 0.0)
+    age_ms: int = -1  # sim ms since the ball was last seen, -1 never
+    seen_this_frame: bool = False
+
+    @property
+    def known(self) -> bool:
+        return self.age_ms >= 0
+
+
+class Teammate(Representation):
+    """The latest message of one teammate, as it was sent (ages at its sending time)."""
+
+    player: int
+    sent_ms: int  # sim time the teammate sent it (its timestamp)
+    received_ms: int  # sim time it arrived here
+    pose_field: Pose2D
+    pose_quality: float
+    ball_field_mm: Vec2 | None  # None: the teammate had never seen the ball
+    ball_velocity_field_mmps: Vec2
+    ball_age_ms: int  # at sending, -1 never seen
+    fallen: bool
+    role: int  # team-internal role code (behaviour's ROLE_CODES), 0 none
+
+
+class TeammateData(Representation):
+    teammates: tuple[Teammate, ...] = ()  # latest message per teammate, by player number
+    dropped_messages: int = 0  # malformed team messages, cumulative
+
+
+class TeamMessageOutput(Representation):
+    payload: bytes | None = None  # a team message to send on this cycle
+
+
+class GcReturnOutput(Representation):
+    payload: bytes | None = None  # RoboCupGameControlReturnData to send on this cycle

@@ -1,0 +1,192 @@
+"""RobotStack: the whole robot software of one robot, pure (no transport, no wall clock).
+
+``tick(frame)`` runs the simulated hardware layer, then on cognition ticks the cognition
+cycle, then the motion cycle, and returns what the robot sends back (StackOutput). The
+cycles share one blackboard: what one cycle provides is an input of the other (the
+motion cycle sees the MotionRequest of this tick's cognition; cognition sees the
+odometry of the last motion tick), and such cross-cycle representations start at their
+defaults. Same frames in, same outputs out: the only randomness is the generator
+``numpy.random.default_rng([seed, team, player])`` of the percept oracle.
+
+Parameters: every module's block has defaults; one JSON object per robot overrides them,
+keyed by module name (plus ``PerceptOracle`` for the hardware layer)::
+
+    {"SimpleWalkProvider": {"max_forward_mmps": 200.0},
+     "PerceptOracle": {"ball": {"max_range_mm": 4000.0}}}
+
+Unknown blocks or keys are errors naming the file, the block and the key.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import numpy as np
+from msgspec import Struct
+
+from match_runtime.config import MatchConfig
+from match_runtime.field import FIELD, FieldDimensions
+from match_runtime.messages import MotionOutput, RobotBeliefs, SensorFrame
+from robot_agent.framework import (
+    DebugChannel,
+    Module,
+    ModuleContext,
+    ModuleTiming,
+    ParameterError,
+    Recorder,
+    Scheduler,
+    SchedulerError,
+    Stopwatch,
+    load_parameters,
+)
+from robot_agent.hardware.percept_oracle import PerceptOracle, PerceptOracleParameters
+from robot_agent.hardware.sim_hardware import SimHardware
+from robot_agent.modules.cognition.ball_model_provider import BallModelProvider
+from robot_agent.modules.cognition.behaviour_control import BehaviourControl
+from robot_agent.modules.cognition.game_state_provider import GameStateProvider
+from robot_agent.modules.cognition.gc_return_provider import GcReturnProvider
+from robot_agent.modules.cognition.self_locator import SelfLocator
+from robot_agent.modules.cognition.team_message_provider import TeamMessageProvider
+from robot_agent.modules.cognition.teammate_data_provider import TeammateDataProvider
+from robot_agent.modules.motion.head_joint_request_provider import (
+    HeadJointRequestProvider,
+)
+from robot_agent.modules.motion.motion_output_provider import MotionOutputProvider
+from robot_agent.modules.motion.walk_provider import SimpleWalkProvider
+from robot_agent.representations import (
+    GameState,
+    GcReturnOutput,
+    TeammateData,
+    TeamMessageOutput,
+)
+
+MOTION_MODULES: tuple[type[Module], ...] = (
+    SimpleWalkProvider, HeadJointRequestProvider, MotionOutputProvider)
+COGNITION_MODULES: tuple[type[Module], ...] = (
+    GameStateProvider, SelfLocator, BallModelProvider, TeammateDataProvider, BehaviourControl,
+    TeamMessageProvider, GcReturnProvider)
+ORACLE_BLOCK = "PerceptOracle"
+
+
+class StackOutput(Struct, frozen=True):
+    motion: MotionOutput
+    team_message: bytes | None
+    gc_return: bytes | None
+    beliefs: RobotBeliefs | None  # cognition ticks only
+    dropped: dict[str, int]  # cumulative malformed inputs: "game_controller", "team_message"
+
+
+def load_parameter_file(path: str | Path) -> dict[str, Any]:
+    """The override blocks of one robot's JSON parameter file (validated by RobotStack)."""
+    try:
+        data = msgspec.json.decode(Path(path).read_bytes())
+    except msgspec.DecodeError as error:
+        raise ParameterError(f"{path}: not valid JSON: {error}") from None
+    except OSError as error:
+        raise ParameterError(f"{path}: {error.strerror}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ParameterError(f"{path}: expected an object of parameter blocks (objects) "
+                             f"keyed by module name")
+    return data
+
+
+class RobotStack:
+    def __init__(self, team: int, player: int, seed: int, config: MatchConfig,
+                 parameters: Mapping[str, Mapping[str, Any]] | None = None,
+                 parameter_file: str | Path | None = None,
+                 motion_modules: Sequence[type[Module]] = MOTION_MODULES,
+                 cognition_modules: Sequence[type[Module]] = COGNITION_MODULES,
+                 field: FieldDimensions = FIELD) -> None:
+        """``parameters`` (or the JSON ``parameter_file``) override module defaults."""
+        if parameters is not None and parameter_file is not None:
+            raise ValueError("give parameters or parameter_file, not both")
+        source = "parameters"
+        if parameter_file is not None:
+            parameters, source = load_parameter_file(parameter_file), str(parameter_file)
+        parameters = dict(parameters or {})
+        known = [cls.name() for cls in (*motion_modules, *cognition_modules)] + [ORACLE_BLOCK]
+        unknown = sorted(set(parameters) - set(known))
+        if unknown:
+            raise ParameterError(f"{source}: unknown parameter block {unknown[0]!r} "
+                                 f"(modules: {', '.join(known)})")
+
+        self.team, self.player = team, player
+        self.debug = DebugChannel()
+        context = ModuleContext(team=team, player=player, config=config, field=field,
+                                debug=self.debug)
+        rng = np.random.default_rng([seed, team, player])
+        oracle_params = load_parameters(PerceptOracleParameters, parameters.get(ORACLE_BLOCK),
+                                        ORACLE_BLOCK, source)
+        self.hardware = SimHardware(PerceptOracle(oracle_params, rng, field))
+        self._sense_time = {"motion_tick": Stopwatch(), "cognition_tick": Stopwatch()}
+
+        motion = [cls.create(context, parameters.get(cls.name()), source) for cls in motion_modules]
+        cognition = [cls.create(context, parameters.get(cls.name()), source)
+                     for cls in cognition_modules]
+        for module in (*motion, *cognition):
+            self.debug.declare(module.debug_names())
+        motion_provides = {kind for cls in motion_modules for kind in cls.PROVIDES}
+        cognition_provides = {kind for cls in cognition_modules for kind in cls.PROVIDES}
+        hw_tick, hw_cognition = SimHardware.TICK_PROVIDES, SimHardware.COGNITION_PROVIDES
+        self.cognition = Scheduler("cognition", cognition,
+                                   (*hw_tick, *hw_cognition, *motion_provides))
+        self.motion = Scheduler("motion", motion, (*hw_tick, *cognition_provides))
+        if MotionOutput not in self.motion.provided:
+            raise SchedulerError("motion cycle: no module provides MotionOutput")
+
+        # Cross-cycle inputs start at their defaults (read before the other cycle ran).
+        self.board: dict[type, Any] = {}
+        for kind in (self.motion.read_inputs & cognition_provides) | (
+                self.cognition.read_inputs & motion_provides):
+            try:
+                self.board[kind] = kind()
+            except TypeError:
+                raise SchedulerError(f"{kind.__name__} is read across cycles and needs a "
+                                     f"default for every field") from None
+
+    # ----------------------------------------------------------------------- cycles
+    def tick(self, frame: SensorFrame) -> StackOutput:
+        board = self.board
+        start = time.perf_counter()
+        for representation in self.hardware.sense(frame):
+            board[type(representation)] = representation
+        self._sense_time["cognition_tick" if frame.cognition else "motion_tick"].add(
+            (time.perf_counter() - start) * 1000.0)
+        beliefs = team_message = gc_return = None
+        if frame.cognition:
+            self.cognition.run(board)
+            beliefs = board.get(RobotBeliefs)
+            team_message = _payload(board.get(TeamMessageOutput))
+            gc_return = _payload(board.get(GcReturnOutput))
+        self.motion.run(board)
+        return StackOutput(motion=board[MotionOutput], team_message=team_message,
+                           gc_return=gc_return, beliefs=beliefs, dropped=self.dropped())
+
+    def dropped(self) -> dict[str, int]:
+        game = self.board.get(GameState)
+        team = self.board.get(TeammateData)
+        return {"game_controller": game.dropped_packets if game else 0,
+                "team_message": team.dropped_messages if team else 0}
+
+    # ----------------------------------------------------------------------- introspection
+    def timings(self) -> dict[str, dict[str, ModuleTiming]]:
+        """Per cycle, per module: last / mean / max ms and run count; ``hardware`` holds the
+        simulated hardware layer per kind of tick (the percept oracle on cognition ticks)."""
+        return {"hardware": {kind: watch.timing() for kind, watch in self._sense_time.items()},
+                "motion": self.motion.timings(), "cognition": self.cognition.timings()}
+
+    def representation(self, kind: type) -> Any:
+        """The latest value of a representation (for tests, dashboards, recording)."""
+        return self.board.get(kind)
+
+    def set_recorder(self, recorder: Recorder | None) -> None:
+        """Called after every module run with (module name, its inputs, its outputs)."""
+        self.motion.recorder = self.cognition.recorder = recorder
+
+
+def _payload(output: Any) -> bytes | None:
+    return None if output is None else output.payload
