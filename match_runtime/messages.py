@@ -241,7 +241,7 @@ class GroundTruth(Struct, frozen=True):
 class WorldState(Struct, frozen=True):
     """Reply to QueryState: ground truth plus the last beliefs of every robot."""
 
-    truth: GroundTruth
+    truth: GroundTruth | None  # None until every participant has joined
     beliefs: dict[str, RobotBeliefs]  # "team.player" -> beliefs
     score: tuple[int, int]
     game_state: str
