@@ -119,12 +119,29 @@ class BallOut(Struct, array_like=True, frozen=True):
     last_touch_team: int  # 0 when nobody touched the ball yet
 
 
+class RobotFact(Struct, array_like=True, frozen=True):
+    team: int
+    player: int
+    pose_field: Pose2D
+    fallen: bool
+    outside_field: bool  # the robot's centre is beyond the outer edge of the field lines
+    penalty_area_side: int  # +1 / -1: inside the penalty area at +x / -x, 0 outside both
+
+
+class RobotContact(Struct, array_like=True, frozen=True):
+    first: tuple[int, int]  # (team, player), the smaller of the pair
+    second: tuple[int, int]
+    duration_ms: int  # how long this contact has lasted without a break
+
+
 class RefereeFacts(Struct, frozen=True):
     ball_field_mm: tuple[float, float]
     ball_velocity_mmps: tuple[float, float]
     last_touch: tuple[int, int] | None  # (team, player)
     ball_out: BallOut | None  # set on the tick the ball leaves the field
     goal_for_team: int  # team that scored on this tick, 0 none
+    robots: list[RobotFact] = []  # every robot on the field, by team and player
+    robot_contacts: list[RobotContact] = []  # robot-robot contacts going on now
 
 
 class ReturnPacket(Struct, array_like=True, frozen=True):

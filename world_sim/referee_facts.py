@@ -20,7 +20,7 @@ Rules applied (SPL, first half only: no side switch yet):
 from __future__ import annotations
 
 from match_runtime.field import FIELD, FieldDimensions
-from match_runtime.messages import BallOut, RefereeFacts, Vec3
+from match_runtime.messages import BallOut, RefereeFacts, RobotContact, RobotFact, RobotTruth, Vec3
 
 TOUCHLINE = "touchline"
 GOAL_LINE = "goal_line"
@@ -141,3 +141,32 @@ class RefereeFactsTracker:
 
     def _last_touch_team(self) -> int:
         return self.last_touch[0] if self.last_touch is not None else 0
+
+
+class RobotFactsTracker:
+    """Per-robot facts (outside the field, in a penalty area) and robot contact durations."""
+
+    def __init__(self, field: FieldDimensions = FIELD, tick_ms: int = 10) -> None:
+        self.field = field
+        self.tick_ms = tick_ms
+        self._contact_ms: dict[tuple[tuple[int, int], tuple[int, int]], int] = {}
+
+    def penalty_area_side(self, x_mm: float, y_mm: float) -> int:
+        f = self.field
+        if abs(y_mm) > f.penalty_area_width_mm / 2 or abs(x_mm) > f.half_length_mm:
+            return 0
+        if x_mm >= f.half_length_mm - f.penalty_area_depth_mm:
+            return 1
+        if x_mm <= -(f.half_length_mm - f.penalty_area_depth_mm):
+            return -1
+        return 0
+
+    def update(self, truths: list[RobotTruth],
+               contacts: list[tuple[tuple[int, int], tuple[int, int]]]) -> tuple[list[RobotFact], list[RobotContact]]:
+        robots = [RobotFact(t.team, t.player, t.pose_field, t.fallen,
+                            not self.field.is_inside_field(t.pose_field.x_mm, t.pose_field.y_mm),
+                            self.penalty_area_side(t.pose_field.x_mm, t.pose_field.y_mm))
+                  for t in truths if t.active]
+        now = {tuple(sorted(pair)) for pair in contacts}
+        self._contact_ms = {pair: self._contact_ms.get(pair, 0) + self.tick_ms for pair in sorted(now)}
+        return robots, [RobotContact(a, b, ms) for (a, b), ms in self._contact_ms.items()]

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import zenoh
 
 from match_runtime import codec
@@ -35,7 +36,7 @@ from match_runtime.recorder import MatchRecorder
 from match_runtime.transport import declare_publisher, decoding_handler
 from world_sim.channel import ChannelModel, LinkParams
 from world_sim.physics import PhysicsWorld
-from world_sim.referee_facts import RefereeFactsTracker
+from world_sim.referee_facts import RefereeFactsTracker, RobotFactsTracker
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +82,7 @@ class WorldServer:
         self.robot_ids = config.robots()
         self.physics = PhysicsWorld(self.robot_ids)
         self.facts_tracker = RefereeFactsTracker()
+        self.robot_facts = RobotFactsTracker()
         self.channel = ChannelModel(config.seed, LinkParams(config.loss, config.delay_ms))
         self.recorder = MatchRecorder(config.log_path, config.match_id) if config.log_path else None
         self.drops = codec.DropCounter()
@@ -362,16 +364,20 @@ class WorldServer:
         contacts = self.physics.step(MOTION_TICK_MS / 1000)
         self.tick += 1
         ball, velocity = self.physics.ball_position_mm(), self.physics.ball_velocity_mmps()
-        self.facts = self.facts_tracker.update(ball, velocity, contacts.ball_touches)
-        self._publish_truth()
+        truth = self._publish_truth()
+        robots, robot_contacts = self.robot_facts.update(truth.robots, contacts.robot_contacts)
+        self.facts = msgspec.structs.replace(
+            self.facts_tracker.update(ball, velocity, contacts.ball_touches),
+            robots=robots, robot_contacts=robot_contacts)
 
-    def _publish_truth(self) -> None:
+    def _publish_truth(self) -> m.GroundTruth:
         active = {rid: p.active for rid, p in self.participants.items() if rid != GC}
         truth = m.GroundTruth(self.tick, self.sim_time_ms, self.physics.ball_position_mm(),
                               self.physics.ball_velocity_mmps(), self.physics.robot_truths(active))
         with self._lock:
             self.truth = truth
         self._publish(self._truth_pub, self.keys.ground_truth, codec.GROUND_TRUTH, truth)
+        return truth
 
     # ------------------------------------------------------------------ control
     def _apply_controls(self) -> None:

@@ -167,3 +167,26 @@ def test_physics_kick_into_the_goal_gives_one_goal_fact() -> None:
                                     contacts.ball_touches))
     assert [team for _, team in goals(facts)] == [1]
     assert outs(facts) == []
+
+
+def test_robot_facts_outside_field_penalty_area_and_contact_duration():
+    from match_runtime.messages import Pose2D, RobotTruth
+    from world_sim.referee_facts import RobotFactsTracker
+
+    tracker = RobotFactsTracker()
+    truths = [RobotTruth(1, 1, Pose2D(4000, 0, 0), 0.3, False, True),
+              RobotTruth(1, 2, Pose2D(0, -3200, 0), 0.3, False, True),
+              RobotTruth(2, 1, Pose2D(-4000, 500, 0), 0.3, True, True),
+              RobotTruth(2, 2, Pose2D(0, 0, 0), 0.3, False, False)]
+    pair = ((1, 1), (2, 1))
+    for _ in range(3):
+        robots, contacts = tracker.update(truths, [((2, 1), (1, 1))])
+    assert [(r.team, r.player) for r in robots] == [(1, 1), (1, 2), (2, 1)]  # inactive robots left out
+    assert [r.penalty_area_side for r in robots] == [1, 0, -1]
+    assert [r.outside_field for r in robots] == [False, True, False]
+    assert robots[2].fallen
+    assert [(c.first, c.second, c.duration_ms) for c in contacts] == [(*pair, 30)]
+    _robots, contacts = tracker.update(truths, [])
+    assert contacts == []
+    _robots, contacts = tracker.update(truths, [pair])
+    assert contacts[0].duration_ms == 10  # a break restarts the count
