@@ -16,7 +16,7 @@ from match_runtime import messages as m
 from match_runtime.keys import KeySpace
 from match_runtime.launcher import spl_command
 from match_runtime.recorder import log_digest, read_messages
-from match_runtime.transport import declare_publisher
+from match_runtime.transport import declare_publisher, free_loopback_port
 
 pytestmark = pytest.mark.scenario
 
@@ -169,3 +169,52 @@ def test_fuzzed_keys_are_dropped_and_counted(start_match):
     assert dropped["gc/input"] == sent[keys.gc_input]
     assert dropped["world/status"] == 3 * sent[keys.match_status]  # both robots and the GC count theirs
     assert dropped["world/control"] == 50
+
+
+def test_world_crash_ends_the_match_with_an_error_and_a_readable_log(tmp_path):
+    log, summary = tmp_path / "crash.mcap", tmp_path / "crash.json"
+    run_dir = tmp_path / "run"
+    launcher = subprocess.Popen(
+        spl_command() + ["match", "--players", "1v1", "--duration", "600", "--mode", "lockstep", "--headless",
+                         "--log", str(log), "--summary-json", str(summary), "--run-dir", str(run_dir)],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    world = None
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        world = next((c for c in psutil.Process(launcher.pid).children() if " world " in " ".join(c.cmdline())), None)
+        if world is not None and log.exists() and len(read_messages(log, "world/status")) >= 2:
+            break
+        time.sleep(0.2)
+    world.kill()
+    output, _ = launcher.communicate(timeout=30)
+    assert launcher.returncode == 4, output
+    assert "world exited with code -9" in output
+    result = json.loads(summary.read_text())
+    assert result["exit_reason"] == "world_failed"
+    assert len(read_messages(log, "world/ground_truth")) >= 100  # flushed up to the crash
+
+
+def test_realtime_match_runs_and_paces(tmp_path):
+    summary = tmp_path / "rt.json"
+    done = spl("match", "--players", "1v1", "--duration", "4", "--mode", "realtime", "--speed", "2",
+               "--headless", "--summary-json", str(summary), "--run-dir", str(tmp_path / "rt"), cwd=tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
+    result = json.loads(summary.read_text())
+    assert result["sim_seconds"] == pytest.approx(4.0)
+    assert result["mode"] == "realtime"
+    for robot in result["robots"]:  # late frames are counted, never more answers than ticks
+        assert robot["motion_cycles"] + robot["lagging"] == 400
+
+
+def test_match_through_an_existing_zenoh_router(tmp_path):
+    port = free_loopback_port()
+    conf = zenoh.Config.from_json5(json.dumps({
+        "mode": "router", "listen": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
+        "scouting": {"multicast": {"enabled": False}}}))
+    with zenoh.open(conf):
+        summary = tmp_path / "router.json"
+        done = spl("match", "--players", "1v1", "--duration", "2", "--mode", "lockstep", "--headless",
+                   "--router", f"tcp/127.0.0.1:{port}", "--summary-json", str(summary),
+                   "--run-dir", str(tmp_path / "router"), cwd=tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert all(r["motion_cycles"] == 200 for r in json.loads(summary.read_text())["robots"])
