@@ -125,6 +125,14 @@ def cmd_bench_match(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_world(args: argparse.Namespace) -> int:
+    from match_runtime.bench import write_result
+    from world_sim.bench import bench_world
+
+    write_result(bench_world(), args.json)
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from dashboards.meshcat_view import run_view
     from match_runtime.transport import open_session
@@ -185,6 +193,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench_match.add_argument("--seed", type=int, default=1)
     bench_match.add_argument("--json", type=Path)
     bench_match.set_defaults(func=cmd_bench_match)
+    bench_world = bench_sub.add_parser("world", help="world step cost and camera render time")
+    bench_world.add_argument("--json", type=Path)
+    bench_world.set_defaults(func=cmd_bench_world)
     return parser
 
 

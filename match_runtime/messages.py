@@ -180,6 +180,15 @@ class PlaceBall(Struct, tag=True, frozen=True):
     vy_mmps: float = 0.0
 
 
+class PushRobot(Struct, tag=True, frozen=True):
+    """An impulse on a robot's torso, field frame (N*s); a hard one knocks it over."""
+
+    team: int
+    player: int
+    impulse_x_ns: float
+    impulse_y_ns: float
+
+
 class Pause(Struct, tag=True, frozen=True):
     pass
 
@@ -217,8 +226,8 @@ class QueryState(Struct, tag=True, frozen=True):
 
 
 ControlRequest = (
-    TeleportRobot | PlaceBall | Pause | Resume | Step | SetChannel | ParticipantDown | StopMatch
-    | QueryState | SetGameState
+    TeleportRobot | PlaceBall | PushRobot | Pause | Resume | Step | SetChannel | ParticipantDown
+    | StopMatch | QueryState | SetGameState
 )
 
 

@@ -106,6 +106,11 @@ class PhysicsParams:
     robot_push_torque_limit_nm: float = 20.0  # servo torque limit of the yaw motion
     robot_restitution: float = 0.2
     robot_friction: float = 0.0  # frictionless: robots slide along each other and posts (and it is cheaper)
+    # --- falls (kinematic fidelity: a rigid body cannot tip, so falls are decided here)
+    fall_impulse_ns: float = 1.5  # a push of at least this impulse knocks the robot over
+    fall_collision_speed_mps: float = 0.45  # closing speed at first contact that fells the slower robot
+    fallen_torso_height_mm: float = 100.0  # torso centre of a robot lying on the ground
+    standup_duration_s: float = 6.0  # lying plus standing up, as a Nao stand-up motion takes
     # --- simple kick (until a kick engine exists)
     kick_reach_mm: float = 150.0  # ball centre at most this far ahead of the robot's front face
     kick_half_width_mm: float = 150.0  # and at most this far sideways from the robot's x axis
@@ -154,13 +159,14 @@ def _isometry(translation_m: tuple[float, float, float], rotation: np.ndarray | 
 
 
 class _Robot:
-    __slots__ = ("key", "joint", "body", "active", "command", "servo")
+    __slots__ = ("key", "joint", "body", "active", "command", "servo", "fallen_s")
 
     def __init__(self, key: RobotKey, joint, body) -> None:
         self.key = key
         self.joint = joint
         self.body = body
         self.active = True
+        self.fallen_s = 0.0  # > 0 while lying / standing up: seconds left
         self.command: MotionOutput | None = None  # for the next step only
         self.servo = (0.0, 0.0, 0.0)  # velocity command now in the joint (x, y in m/s; yaw rad/s)
 
@@ -202,6 +208,7 @@ class PhysicsWorld:
         self._quiet_bodies = {static_body, ball_body}
 
         self._robots: dict[RobotKey, _Robot] = {}
+        self._previous_pairs: set[tuple[RobotKey, RobotKey]] = set()
         for team, player in robots:
             key = (int(team), int(player))
             if key in self._robots:
@@ -369,8 +376,9 @@ class PhysicsWorld:
         touches: dict[RobotKey, None] = {}  # insertion order = order of first contact
         kicks: list[RobotKey] = []
         for robot in self._robots.values():
-            command = robot.command if robot.active else None
+            command = robot.command if robot.active and robot.fallen_s <= 0.0 else None
             robot.command = None
+            robot.fallen_s = max(0.0, robot.fallen_s - tick_s)
             if command is None:
                 servo = (0.0, 0.0, 0.0)
             else:
@@ -412,7 +420,42 @@ class PhysicsWorld:
                     pairs.add((a, b) if a < b else (b, a))
             for key in sorted(touching):
                 touches.setdefault(key)
+        new_pairs = pairs - self._previous_pairs
+        self._previous_pairs = pairs
+        for a, b in sorted(new_pairs):
+            self._fell_by_collision(self._robots[a], self._robots[b])
         return StepContacts(list(touches), sorted(pairs), kicks)
+
+    def _fell_by_collision(self, a: _Robot, b: _Robot) -> None:
+        """A hard first contact fells the slower of the two (the one that was run into)."""
+        va, vb = np.array(a.servo[:2]), np.array(b.servo[:2])
+        closing = float(np.linalg.norm(va - vb))
+        if closing >= self.params.fall_collision_speed_mps:
+            slower = a if np.linalg.norm(va) < np.linalg.norm(vb) else b
+            self._fall(slower)
+
+    def _fall(self, robot: _Robot) -> None:
+        if robot.fallen_s <= 0.0:
+            robot.fallen_s = self.params.standup_duration_s
+
+    def push_robot(self, team: int, player: int, impulse_x_ns: float, impulse_y_ns: float) -> bool:
+        """An impulse on the torso (field frame, N*s): the body slides; a hard push fells it.
+
+        Returns whether the robot fell.
+        """
+        p = self.params
+        robot = self._robot(team, player)
+        velocities = robot.joint.getVelocities()
+        velocities[0] += impulse_x_ns / p.robot_mass_kg
+        velocities[1] += impulse_y_ns / p.robot_mass_kg
+        robot.joint.setVelocities(velocities)
+        if math.hypot(impulse_x_ns, impulse_y_ns) >= p.fall_impulse_ns:
+            self._fall(robot)
+            return True
+        return False
+
+    def is_fallen(self, team: int, player: int) -> bool:
+        return self._robot(team, player).fallen_s > 0.0
 
     def _try_kick(self, x_m: float, y_m: float, theta: float, kick) -> bool:
         p = self.params
@@ -477,8 +520,9 @@ class PhysicsWorld:
         from it (or all, when None) report the flag given to ``set_robot_active``.
         """
         active = active or {}
-        height_m = self.params.robot_torso_height_mm / MM_PER_M
+        standing_m = self.params.robot_torso_height_mm / MM_PER_M
+        lying_m = self.params.fallen_torso_height_mm / MM_PER_M
         return [RobotTruth(team=key[0], player=key[1], pose_field=self.robot_pose(*key),
-                           torso_height_m=height_m, fallen=False,
-                           active=bool(active.get(key, robot.active)))
+                           torso_height_m=lying_m if robot.fallen_s > 0.0 else standing_m,
+                           fallen=robot.fallen_s > 0.0, active=bool(active.get(key, robot.active)))
                 for key, robot in self._robots.items()]

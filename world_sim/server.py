@@ -256,8 +256,8 @@ class WorldServer:
                 own_pose_field=self.physics.robot_pose(*rid),
                 head_yaw_rad=last.motion.head_yaw_rad if last is not None else 0.0,
                 ball_field_mm=self.truth.ball_field_mm, robots=others)
-        return m.SensorFrame(self.tick, self.sim_time_ms, cognition, False, team_messages,
-                             gc_packets, snapshot)
+        return m.SensorFrame(self.tick, self.sim_time_ms, cognition, self.physics.is_fallen(*rid),
+                             team_messages, gc_packets, snapshot)
 
     def _due(self, pending: list[tuple[int, Any]]) -> tuple[list[Any], list[tuple[int, Any]]]:
         now = self.sim_time_ms
@@ -404,6 +404,11 @@ class WorldServer:
                 self.stop_reason = request.reason
             elif isinstance(request, m.SetGameState):
                 self._gc_commands.append(request)
+            elif isinstance(request, m.PushRobot):
+                if (request.team, request.player) not in self.participants or request.team == 0:
+                    self._reply(query, False, f"no robot {request.team}.{request.player}")
+                    continue
+                self.physics.push_robot(request.team, request.player, request.impulse_x_ns, request.impulse_y_ns)
             else:
                 self._apply_placement(request)
                 if self.truth is not None:

@@ -313,3 +313,37 @@ def test_identical_runs_are_bit_identical() -> None:
     assert first == second
     touches = sum(len(entry[3]) for entry in first)
     assert touches > 0  # the script does exercise contacts
+
+
+def test_hard_push_fells_a_kinematic_robot_and_it_gets_up_after_the_standup_time():
+    world = PhysicsWorld([(1, 1), (2, 1)])
+    world.set_robot_pose(1, 1, Pose2D(0.0, 0.0, 0.0))
+    world.set_robot_pose(2, 1, Pose2D(2000.0, 0.0, 0.0))
+    params = world.params
+    assert not world.push_robot(2, 1, 0.5 * params.fall_impulse_ns, 0.0)
+    assert world.push_robot(1, 1, 0.0, params.fall_impulse_ns)
+    world.step()
+    truths = {(t.team, t.player): t for t in world.robot_truths()}
+    assert truths[(1, 1)].fallen and truths[(1, 1)].torso_height_m < 0.2
+    assert not truths[(2, 1)].fallen
+    before = world.robot_pose(1, 1)
+    for _ in range(50):  # a fallen robot ignores its walk commands
+        world.command_motion(1, 1, MotionOutput(Pose2D(3.0, 0.0, 0.0), None, 0.0))
+        world.step()
+    assert abs(world.robot_pose(1, 1).x_mm - before.x_mm) < 1.0
+    for _ in range(round(params.standup_duration_s / 0.01)):
+        world.step()
+    assert not world.is_fallen(1, 1)
+
+
+def test_running_into_a_standing_robot_fells_it():
+    world = PhysicsWorld([(1, 1), (2, 1)])
+    world.set_robot_pose(1, 1, Pose2D(-400.0, 0.0, 0.0))
+    world.set_robot_pose(2, 1, Pose2D(0.0, 0.0, math.pi))
+    speed_mmps = world.params.fall_collision_speed_mps * 1000 * 1.2
+    for _ in range(100):
+        world.command_motion(1, 1, MotionOutput(Pose2D(speed_mmps * 0.01, 0.0, 0.0), None, 0.0))
+        world.step()
+        if world.is_fallen(2, 1):
+            break
+    assert world.is_fallen(2, 1) and not world.is_fallen(1, 1)
