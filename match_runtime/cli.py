@@ -32,6 +32,8 @@ def _add_match_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--delay", type=int, dest="delay_ms", help="team-message delay in sim ms")
     group.add_argument("--perception", choices=["oracle"],
                        help="robot percepts: the hardware layer's percept oracle (vision lands later)")
+    group.add_argument("--channel-config", type=Path,
+                       help="team-message channel JSON: defaults, per-team and per-link overrides")
     group.add_argument("--log", dest="log_path", help="MCAP log path")
     group.add_argument("--summary-json", dest="summary_json")
 
@@ -53,6 +55,13 @@ def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
             values["duration_s" if name == "duration" else name] = value
     if getattr(args, "players", None):
         values["players"] = parse_players(args.players)
+    if getattr(args, "channel_config", None):
+        from world_sim.channel import ChannelConfigError, load_channel_config
+
+        try:
+            values["channel"] = load_channel_config(args.channel_config)
+        except ChannelConfigError as error:
+            raise ConfigError(str(error)) from None
     values.update(overrides)
     try:
         return msgspec.convert(values, MatchConfig)
@@ -133,6 +142,47 @@ def cmd_bench_world(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_inject(args: argparse.Namespace) -> int:
+    """A live channel change for a running match, applied at its next tick and logged."""
+    from match_runtime import codec
+    from match_runtime.keys import KeySpace
+    from match_runtime.registry import find_match
+    from match_runtime.transport import open_session, query
+    from world_sim.channel import ChannelChange, ChannelConfigError, parse_burst_option
+
+    try:
+        match = find_match(args.match_id)
+    except LookupError as error:
+        print(f"spl inject: {error}", file=sys.stderr)
+        return EXIT_CONFIG
+    fields = {name: value for name, value in (
+        ("loss", args.loss), ("delay_ms", args.delay_ms), ("jitter_ms", args.jitter_ms),
+        ("jitter_distribution", args.jitter_distribution), ("duplicate", args.duplicate),
+        ("reorder", args.reorder), ("reorder_delay_ms", args.reorder_delay_ms),
+        ("team", args.team), ("link", args.link)) if value is not None}
+    if args.down or args.up:
+        fields["down"] = bool(args.down)
+    try:
+        if args.burst:
+            fields.update(parse_burst_option(args.burst))
+        change = ChannelChange(reset=args.reset, **fields)
+    except ChannelConfigError as error:
+        raise ConfigError(str(error)) from None
+    with open_session(connect=args.connect or match.endpoint) as session:
+        reply = codec.CONTROL_REPLY.decode(query(session, KeySpace(match.match_id).world_control,
+                                                 codec.CONTROL_REQUEST.encode(change)))
+    print(f"match {match.match_id} tick {reply.tick}: {change.describe()} -> {reply.message}")
+    return 0 if reply.ok else 1
+
+
+def cmd_bench_teamcomm(args: argparse.Namespace) -> int:
+    from match_runtime.bench import write_result
+    from teamcomm.bench import run_teamcomm_benchmark
+
+    write_result(run_teamcomm_benchmark(messages_per_link=args.messages, seed=args.seed), args.json)
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from dashboards.meshcat_view import run_view
     from match_runtime.transport import open_session
@@ -179,6 +229,24 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--url-file", type=Path, help="also write the URL into this file")
     view.set_defaults(func=cmd_view)
 
+    inject = sub.add_parser("inject", help="change a running match's team-message channel live")
+    inject.add_argument("--match", dest="match_id", help="match id (default: the only running match)")
+    inject.add_argument("--connect", help="zenoh endpoint (default: the match's own)")
+    inject.add_argument("--loss", type=float, help="Bernoulli loss probability 0..1")
+    inject.add_argument("--delay", dest="delay_ms", type=float, help="mean delay, sim ms")
+    inject.add_argument("--jitter", dest="jitter_ms", type=float, help="delay standard deviation, sim ms")
+    inject.add_argument("--jitter-distribution", choices=["normal", "uniform"])
+    inject.add_argument("--burst", help="Gilbert-Elliott P_GB,P_BG[,LOSS_GOOD[,LOSS_BAD]] (P_GB 0: off)")
+    inject.add_argument("--duplicate", type=float, help="duplication probability 0..1")
+    inject.add_argument("--reorder", type=float, help="probability that a message is held back")
+    inject.add_argument("--reorder-delay", dest="reorder_delay_ms", type=float)
+    inject.add_argument("--down", action="store_true", help="the scope loses everything")
+    inject.add_argument("--up", action="store_true", help="undo --down")
+    inject.add_argument("--team", type=int, choices=[1, 2], help="only links of this sending team")
+    inject.add_argument("--link", help="only this link, SENDER->RECEIVER, e.g. 1.2->1.4")
+    inject.add_argument("--reset", action="store_true", help="first return the scope to the match config")
+    inject.set_defaults(func=cmd_inject)
+
     log_cmd = sub.add_parser("log", help="match log tools")
     log_sub = log_cmd.add_subparsers(dest="log_command", required=True)
     digest = log_sub.add_parser("digest", help="hash of the log content, without wall-clock data")
@@ -193,6 +261,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench_match.add_argument("--seed", type=int, default=1)
     bench_match.add_argument("--json", type=Path)
     bench_match.set_defaults(func=cmd_bench_match)
+    bench_teamcomm = bench_sub.add_parser("teamcomm", help="channel-model statistics against their parameters")
+    bench_teamcomm.add_argument("--messages", type=int, default=10_000, help="messages per link")
+    bench_teamcomm.add_argument("--seed", type=int, default=1)
+    bench_teamcomm.add_argument("--json", type=Path)
+    bench_teamcomm.set_defaults(func=cmd_bench_teamcomm)
     bench_world = bench_sub.add_parser("world", help="world step cost and camera render time")
     bench_world.add_argument("--json", type=Path)
     bench_world.set_defaults(func=cmd_bench_world)

@@ -56,13 +56,14 @@ GC_INPUT = Codec(4, 1, m.GcInput, "GcInput")
 GC_ANSWER = Codec(5, 1, m.GcAnswer, "GcAnswer")
 GROUND_TRUTH = Codec(6, 1, m.GroundTruth, "GroundTruth")
 MATCH_STATUS = Codec(7, 1, m.MatchStatus, "MatchStatus")
-CONTROL_REQUEST = Codec(8, 1, m.ControlRequest, "ControlRequest")
+CONTROL_REQUEST = Codec(8, 2, m.ControlRequest, "ControlRequest")
 CONTROL_REPLY = Codec(9, 1, m.ControlReply, "ControlReply")
 WORLD_STATE = Codec(10, 1, m.WorldState, "WorldState")
+TEAMCOMM_STATS = Codec(11, 1, m.TeamcommStats, "TeamcommStats")
 
 ALL_CODECS = (
     HELLO, SENSOR_FRAME, ROBOT_ANSWER, GC_INPUT, GC_ANSWER, GROUND_TRUTH, MATCH_STATUS,
-    CONTROL_REQUEST, CONTROL_REPLY, WORLD_STATE,
+    CONTROL_REQUEST, CONTROL_REPLY, WORLD_STATE, TEAMCOMM_STATS,
 )
 
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import msgspec
 from msgspec import Struct
 
+from world_sim.channel import ChannelConfig
+
 MOTION_TICK_MS = 10
 COGNITION_EVERY_TICKS = 3
 MAX_PLAYERS_PER_TEAM = 7
@@ -29,8 +31,9 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
     speed: float = 1.0  # realtime pacing factor
     deadline_ms: int = 5000  # lockstep: wall-clock wait for a tick's answers
     startup_timeout_s: float = 120.0  # wall-clock wait for every participant's hello
-    loss: float = 0.0  # team-message Bernoulli loss
-    delay_ms: int = 0  # team-message delay
+    loss: float = 0.0  # team-message Bernoulli loss on every link (over channel.defaults)
+    delay_ms: int = 0  # team-message delay on every link (over channel.defaults)
+    channel: ChannelConfig = ChannelConfig()  # defaults, per-team and per-link overrides
     gc_delay_ms: int = 0  # game-controller packet delay
     team_numbers: tuple[int, int] = (1, 2)  # GameController team numbers
     perception: str = "oracle"

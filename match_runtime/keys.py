@@ -50,6 +50,14 @@ class KeySpace:
         return f"{self.prefix}/world/status"
 
     @property
+    def teamcomm_stats(self) -> str:
+        return f"{self.prefix}/world/teamcomm_stats"
+
+    def team_messages(self, team: int) -> str:
+        """Direct team channel outside simulation (teamcomm.DirectZenohChannel)."""
+        return f"{self.prefix}/team/{team}/messages"
+
+    @property
     def world_control(self) -> str:
         """Queryable: teleport, place ball, pause, resume, step, channel settings."""
         return f"{self.prefix}/world/control"

@@ -28,6 +28,7 @@ from match_runtime import codec
 from match_runtime import messages as m
 from match_runtime.config import MOTION_TICK_MS, MatchConfig, save_config
 from match_runtime.keys import KeySpace
+from match_runtime.registry import RunningMatch, register, unregister
 from match_runtime.transport import decoding_handler, free_loopback_port, open_session, query
 
 log = logging.getLogger(__name__)
@@ -105,6 +106,7 @@ class MatchSupervisor:
             self.session = open_session(listen=self.endpoint)
         self._status_sub = self.session.declare_subscriber(
             self.keys.match_status, decoding_handler(codec.MATCH_STATUS, self.drops, self._on_status))
+        register(RunningMatch(self.config.match_id, self.endpoint, os.getpid()))
         base = spl_command()
         common = ["--config", str(self.config_path), "--connect", self.endpoint]
         self._add(Child("world", base + ["world", *common]))
@@ -269,6 +271,7 @@ class MatchSupervisor:
 
     def close(self) -> None:
         self._terminate_all(except_world=False)
+        unregister(self.config.match_id)
         if self.session is not None:
             self.session.close()
             self.session = None

@@ -9,8 +9,12 @@ formats (game_controller.wire, teamcomm.team_message).
 
 from __future__ import annotations
 
+from typing import Any
+
 import msgspec
 from msgspec import Struct
+
+from world_sim.channel import ChannelChange  # the channel model owns its live-change schema
 
 
 class Pose2D(Struct, array_like=True, frozen=True):
@@ -204,6 +208,8 @@ class Step(Struct, tag=True, frozen=True):
 
 
 class SetChannel(Struct, tag=True, frozen=True):
+    """Shorthand for a ChannelChange of every link's loss and delay (dashboard, tests)."""
+
     loss: float | None = None  # Bernoulli loss probability 0..1
     delay_ms: int | None = None
 
@@ -226,8 +232,8 @@ class QueryState(Struct, tag=True, frozen=True):
 
 
 ControlRequest = (
-    TeleportRobot | PlaceBall | PushRobot | Pause | Resume | Step | SetChannel | ParticipantDown
-    | StopMatch | QueryState | SetGameState
+    TeleportRobot | PlaceBall | PushRobot | Pause | Resume | Step | SetChannel | ChannelChange
+    | ParticipantDown | StopMatch | QueryState | SetGameState
 )
 
 
@@ -285,6 +291,13 @@ class MatchStatus(Struct, frozen=True):
     lagging: list[str]  # "team.player" or "gc"
     finished: bool
     exit_reason: str
+
+
+class TeamcommStats(Struct, frozen=True):
+    """Channel statistics once per sim second (ChannelModel.summary: per team and link)."""
+
+    sim_time_ms: int
+    teams: dict[str, Any]
 
 
 def schema_json(struct_type: type) -> bytes:

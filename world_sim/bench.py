@@ -41,4 +41,10 @@ def bench_kinematic(n_robots: int = 10, sim_seconds: float = 5.0, repeats: int =
 
 
 def bench_world() -> dict:
-    return {"kinematic_10_rtf": round(bench_kinematic(), 2)}
+    from robot_agent.hardware.camera import bench_render  # the camera renders in the robot's hardware layer
+
+    return {
+        "kinematic_10_rtf": round(bench_kinematic(), 2),
+        "render_ms_320x240": round(bench_render((320, 240), 200), 2),
+        "render_ms_640x480": round(bench_render((640, 480), 100), 2),
+    }

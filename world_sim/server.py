@@ -34,7 +34,9 @@ from match_runtime.field import sideline_pose
 from match_runtime.keys import KeySpace, parse_robot_key
 from match_runtime.recorder import MatchRecorder
 from match_runtime.transport import declare_publisher, decoding_handler
-from world_sim.channel import ChannelModel, LinkParams
+from teamcomm.team_message import TeamMessageError
+from teamcomm.team_message import decode as decode_team_message
+from world_sim.channel import ChannelModel, match_channel_config
 from world_sim.physics import PhysicsWorld
 from world_sim.referee_facts import RefereeFactsTracker, RobotFactsTracker
 
@@ -83,7 +85,8 @@ class WorldServer:
         self.physics = PhysicsWorld(self.robot_ids)
         self.facts_tracker = RefereeFactsTracker()
         self.robot_facts = RobotFactsTracker()
-        self.channel = ChannelModel(config.seed, LinkParams(config.loss, config.delay_ms))
+        self.channel = ChannelModel(config.seed, config=match_channel_config(config))
+        self._gc_team_numbers = {1: config.team_numbers[0], 2: config.team_numbers[1]}
         self.recorder = MatchRecorder(config.log_path, config.match_id) if config.log_path else None
         self.drops = codec.DropCounter()
         self.participants: dict[tuple[int, int], Participant] = {
@@ -124,6 +127,7 @@ class WorldServer:
         self._gc_input_pub = declare_publisher(session, keys.gc_input)
         self._truth_pub = declare_publisher(session, keys.ground_truth, drop_when_congested=True)
         self._status_pub = declare_publisher(session, keys.match_status)
+        self._teamcomm_pub = declare_publisher(session, keys.teamcomm_stats)
         self._subscribers = [
             session.declare_subscriber(keys.robot_answer_any,
                                        decoding_handler(codec.ROBOT_ANSWER, self.drops, self._on_robot_answer)),
@@ -141,6 +145,8 @@ class WorldServer:
         rid = (answer.team, answer.player)
         if parsed is None or parsed[:2] != rid or rid not in self.participants:
             self.drops.drop(key, f"answer of robot {rid} on the key of another robot")
+            if answer.team in (1, 2):
+                self.channel.record_rejected(answer.team)
             return
         self._store_answer(rid, answer)
 
@@ -332,10 +338,13 @@ class WorldServer:
                         self.beliefs[participant.name] = answer.beliefs
                 participant.dropped = answer.dropped
                 if answer.team_message is not None:
-                    self._team_messages_sent[rid[0] - 1] += 1
-                    mates = [r for r in self.robot_ids if r[0] == rid[0] and r != rid
-                             and self.participants[r].active]
-                    self.channel.send(rid, mates, self.sim_time_ms, MOTION_TICK_MS, answer.team_message)
+                    self._team_messages_sent[rid[0] - 1] += 1  # an illegal message still uses budget
+                    if self._team_message_is_legal(rid, answer.team_message):
+                        mates = [r for r in self.robot_ids if r[0] == rid[0] and r != rid
+                                 and self.participants[r].active]
+                        self.channel.send(rid, mates, self.sim_time_ms, MOTION_TICK_MS, answer.team_message)
+                    else:
+                        self.channel.record_rejected(rid[0])
                 if answer.gc_return is not None:
                     self._return_packets.append(
                         (self.sim_time_ms + MOTION_TICK_MS, m.ReturnPacket(*rid, answer.gc_return)))
@@ -352,6 +361,22 @@ class WorldServer:
                 self._apply_placement(request)
             with self._lock:
                 self.score, self.game_state = tuple(answer.score), answer.state
+
+    def _team_message_is_legal(self, rid: tuple[int, int], payload: bytes) -> bool:
+        """The relay's check: at most 128 bytes, well-formed, and sent as who the sender is."""
+        try:
+            message = decode_team_message(payload)
+        except TeamMessageError as error:
+            self._note_rejection(rid, f"malformed team message: {error}")
+            return False
+        if message.player != rid[1] or message.team != self._gc_team_numbers[rid[0]]:
+            self._note_rejection(rid, f"team message claims to be {message.team}.{message.player}")
+            return False
+        return True
+
+    def _note_rejection(self, rid: tuple[int, int], reason: str) -> None:
+        key = self.keys.robot_answer(*rid)
+        self.drops.drop(key + "#team_message", reason)
 
     def _apply_placement(self, request: m.TeleportRobot | m.PlaceBall) -> None:
         if isinstance(request, m.PlaceBall):
@@ -395,11 +420,11 @@ class WorldServer:
                 self.steps_left += max(0, request.ticks)
                 self._pending_steps.append((query, self.tick + request.ticks))
                 continue  # replied once the ticks are done
-            elif isinstance(request, m.SetChannel):
-                params = self.channel.params
-                self.channel.params = LinkParams(
-                    params.loss if request.loss is None else request.loss,
-                    params.delay_ms if request.delay_ms is None else request.delay_ms)
+            elif isinstance(request, (m.SetChannel, m.ChannelChange)):
+                change = request if isinstance(request, m.ChannelChange) else \
+                    m.ChannelChange(loss=request.loss, delay_ms=request.delay_ms)
+                log.info("channel change at %d ms: %s", self.sim_time_ms,
+                         self.channel.apply(change, self.sim_time_ms))
             elif isinstance(request, m.StopMatch):
                 self.stop_reason = request.reason
             elif isinstance(request, m.SetGameState):
@@ -462,6 +487,8 @@ class WorldServer:
                 self.steps_left -= 1
             self._finish_steps()
             if self.tick % STATUS_EVERY_TICKS == 0:
+                self._publish(self._teamcomm_pub, self.keys.teamcomm_stats, codec.TEAMCOMM_STATS,
+                              m.TeamcommStats(self.sim_time_ms, self.channel.summary()))
                 self._publish_status(finished=False, exit_reason="")
         reason = self.stop_reason or "duration_reached"
         self._finish(reason)
@@ -513,8 +540,7 @@ class WorldServer:
                    "lagging": self.participants[GC].lagging},
             "messages": dict(sorted(self.message_counts.items())),
             "dropped": dict(sorted(dropped.items())),
-            "teamcomm": {str(team): {"sent": s.sent, "delivered": s.delivered, "lost": s.lost}
-                         for team, s in sorted(self.channel.stats.items())},
+            "teamcomm": self.channel.summary(),
             "exit_reason": status.exit_reason,
         }
 
