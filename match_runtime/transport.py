@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import socket
+import time
 from typing import Any, Callable
 
 import zenoh
@@ -73,10 +74,22 @@ def decoding_handler(
     return handler
 
 
+QUERY_RETRY_S = 0.1
+
+
 def query(session: zenoh.Session, key: str, payload: bytes, timeout_s: float = 5.0) -> bytes:
-    """One request/reply over a queryable; raises TimeoutError when nobody answers."""
-    for reply in session.get(key, payload=payload, timeout=timeout_s):
-        if reply.ok is not None:
-            return reply.ok.payload.to_bytes()
-        raise RuntimeError(f"query {key} failed: {reply.err.payload.to_string()}")
-    raise TimeoutError(f"no reply from {key} within {timeout_s} s")
+    """One request/reply over a queryable; raises TimeoutError when nobody answers.
+
+    A session that has just opened may not know the queryable yet (declarations arrive by
+    gossip): the query then ends at once without a reply, and is sent again.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        started = time.monotonic()
+        for reply in session.get(key, payload=payload, timeout=max(deadline - started, 0.01)):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+            raise RuntimeError(f"query {key} failed: {reply.err.payload.to_string()}")
+        if time.monotonic() - started >= timeout_s / 2 or time.monotonic() + QUERY_RETRY_S > deadline:
+            raise TimeoutError(f"no reply from {key} within {timeout_s} s")
+        time.sleep(QUERY_RETRY_S)

@@ -63,3 +63,31 @@ def test_same_seed_and_loss_deliver_the_same_messages_at_the_same_ticks(tmp_path
     assert summary_a["teamcomm"]["1"]["lost"] > 0
     assert summary_a["teamcomm"] == summary_b["teamcomm"]
     assert log_digest(log_a) == log_digest(log_b)
+
+
+def test_spl_inject_finds_the_running_match_and_the_change_is_logged(tmp_path):
+    import signal
+    import time
+
+    log = tmp_path / "inject.mcap"
+    match = subprocess.Popen(spl_command() + [
+        "match", "--players", "2v2", "--duration", "600", "--mode", "lockstep", "--headless",
+        "--match", "inject1", "--log", str(log), "--run-dir", str(tmp_path / "run")],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and not (log.exists() and read_messages(log, "world/status")):
+            time.sleep(0.3)
+        done = subprocess.run(spl_command() + ["inject", "--match", "inject1", "--loss", "0.5", "--team", "1",
+                                               "--delay", "200", "--jitter", "50"],
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert "team 1: loss=0.5 delay_ms=200.0 jitter_ms=50.0" in done.stdout
+        wrong = subprocess.run(spl_command() + ["inject", "--match", "nosuchmatch", "--loss", "0.5"],
+                               capture_output=True, text=True, timeout=60)
+        assert wrong.returncode == 2 and "no running match" in wrong.stderr
+    finally:
+        match.send_signal(signal.SIGINT)
+        match.wait(timeout=30)
+    changes = [c for _t, _ms, c in read_messages(log, "world/control") if c.get("type") == "ChannelChange"]
+    assert changes and changes[0]["loss"] == 0.5 and changes[0]["team"] == 1
