@@ -77,6 +77,12 @@ class SensorFrame(Struct, frozen=True):
     team_messages: list[TeamMessageDelivery]
     gc_packets: list[bytes]  # RoboCupGameControlData, GameController3 format
     snapshot: SceneSnapshot | None  # present on cognition ticks only
+    joint_angles_rad: list[float] = []  # measured, in world_sim.nao_model.JOINT_NAMES order
+    accelerometer_mps2: Vec3 | None = None  # torso frame, includes gravity (+9.81 up at rest)
+    gyro_radps: Vec3 | None = None  # torso frame
+    fsr_left_kg: list[float] = []  # front-left, front-right, rear-left, rear-right (kg-force)
+    fsr_right_kg: list[float] = []
+    chest_button_presses: int = 0  # presses since the last frame
 
 
 # --------------------------------------------------------------------------- robot -> world
@@ -91,6 +97,8 @@ class MotionOutput(Struct, array_like=True, frozen=True):
     torso_delta_robot: Pose2D  # planned displacement over this tick, robot frame
     kick: KickRequest | None
     head_yaw_rad: float
+    joint_targets_rad: list[float] | None = None  # JOINT_NAMES order; drives the dynamic Nao
+    head_pitch_rad: float = 0.0
 
 
 class RobotBeliefs(Struct, frozen=True):
@@ -193,6 +201,11 @@ class PushRobot(Struct, tag=True, frozen=True):
     impulse_y_ns: float
 
 
+class PressChestButton(Struct, tag=True, frozen=True):
+    team: int
+    player: int
+
+
 class Pause(Struct, tag=True, frozen=True):
     pass
 
@@ -232,7 +245,7 @@ class QueryState(Struct, tag=True, frozen=True):
 
 
 ControlRequest = (
-    TeleportRobot | PlaceBall | PushRobot | Pause | Resume | Step | SetChannel | ChannelChange
+    TeleportRobot | PlaceBall | PushRobot | PressChestButton | Pause | Resume | Step | SetChannel | ChannelChange
     | ParticipantDown | StopMatch | QueryState | SetGameState
 )
 

@@ -112,6 +112,7 @@ class WorldServer:
         self._return_packets: list[tuple[int, m.ReturnPacket]] = []
         self._gc_commands: list[m.SetGameState] = []
         self._team_messages_sent = [0, 0]
+        self._chest_presses = {rid: 0 for rid in self.robot_ids}
         self._wall_start = time.monotonic()
         for team, player in self.robot_ids:
             self.physics.set_robot_pose(team, player, sideline_pose(team, player))
@@ -262,8 +263,9 @@ class WorldServer:
                 own_pose_field=self.physics.robot_pose(*rid),
                 head_yaw_rad=last.motion.head_yaw_rad if last is not None else 0.0,
                 ball_field_mm=self.truth.ball_field_mm, robots=others)
+        presses, self._chest_presses[rid] = self._chest_presses[rid], 0
         return m.SensorFrame(self.tick, self.sim_time_ms, cognition, self.physics.is_fallen(*rid),
-                             team_messages, gc_packets, snapshot)
+                             team_messages, gc_packets, snapshot, chest_button_presses=presses)
 
     def _due(self, pending: list[tuple[int, Any]]) -> tuple[list[Any], list[tuple[int, Any]]]:
         now = self.sim_time_ms
@@ -429,6 +431,11 @@ class WorldServer:
                 self.stop_reason = request.reason
             elif isinstance(request, m.SetGameState):
                 self._gc_commands.append(request)
+            elif isinstance(request, m.PressChestButton):
+                if (request.team, request.player) not in self._chest_presses:
+                    self._reply(query, False, f"no robot {request.team}.{request.player}")
+                    continue
+                self._chest_presses[(request.team, request.player)] += 1
             elif isinstance(request, m.PushRobot):
                 if (request.team, request.player) not in self.participants or request.team == 0:
                     self._reply(query, False, f"no robot {request.team}.{request.player}")
