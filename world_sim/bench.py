@@ -43,8 +43,11 @@ def bench_kinematic(n_robots: int = 10, sim_seconds: float = 5.0, repeats: int =
 def bench_world() -> dict:
     from robot_agent.hardware.camera import bench_render  # the camera renders in the robot's hardware layer
 
+    from world_sim.dynamic_bench import bench_dynamic_all
+
     return {
         "kinematic_10_rtf": round(bench_kinematic(), 2),
+        **bench_dynamic_all(),
         "render_ms_320x240": round(bench_render((320, 240), 200), 2),
         "render_ms_640x480": round(bench_render((640, 480), 100), 2),
     }
