@@ -13,7 +13,7 @@ from pathlib import Path
 
 import msgspec
 
-from match_runtime.config import ConfigError, MatchConfig, load_config, parse_players
+from match_runtime.config import ConfigError, MatchConfig, load_config, parse_players, parse_teams
 
 EXIT_CONFIG = 2
 
@@ -32,6 +32,10 @@ def _add_match_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--delay", type=int, dest="delay_ms", help="team-message delay in sim ms")
     group.add_argument("--perception", choices=["oracle"],
                        help="robot percepts: the hardware layer's percept oracle (vision lands later)")
+    group.add_argument("--rules", help="rule profile: champions_cup, challenge_shield, custom (default) or a JSON path")
+    group.add_argument("--teams", help="GameController team numbers A,B (default 1,2)")
+    group.add_argument("--gc-udp", action="store_true", default=None,
+                       help="GameController3 UDP bridge on loopback: control data to 3838, return data on 3939")
     group.add_argument("--channel-config", type=Path,
                        help="team-message channel JSON: defaults, per-team and per-link overrides")
     group.add_argument("--log", dest="log_path", help="MCAP log path")
@@ -41,6 +45,9 @@ def _add_match_options(parser: argparse.ArgumentParser) -> None:
 def _add_connection(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
     parser.add_argument("--listen", help="zenoh endpoint to listen on (default: a free loopback port)")
+    parser.add_argument("--credentials", type=Path,
+                        help="this process's zenoh credentials in a secured match (written by spl match into "
+                             "<run dir>/security/; default $SPL_CREDENTIALS): a client of the match's hub")
 
 
 def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
@@ -48,13 +55,17 @@ def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
     base = load_config(args.config) if getattr(args, "config", None) else MatchConfig()
     values = msgspec.structs.asdict(base)
     fields = ("match_id", "duration", "seed", "mode", "speed", "deadline_ms", "loss", "delay_ms",
-              "perception", "log_path", "summary_json")
+              "perception", "rules", "gc_udp", "log_path", "summary_json")
     for name in fields:
         value = getattr(args, name, None)
         if value is not None:
             values["duration_s" if name == "duration" else name] = value
     if getattr(args, "players", None):
         values["players"] = parse_players(args.players)
+    if getattr(args, "teams", None):
+        values["team_numbers"] = parse_teams(args.teams)
+    if values.get("rules") and values["rules"].endswith(".json"):
+        values["rules"] = str(Path(values["rules"]).resolve())  # children run elsewhere
     if getattr(args, "channel_config", None):
         from world_sim.channel import ChannelConfigError, load_channel_config
 
@@ -63,6 +74,13 @@ def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
         except ChannelConfigError as error:
             raise ConfigError(str(error)) from None
     values.update(overrides)
+    if values.get("rules"):
+        from game_controller.profile import ProfileError, load_profile
+
+        try:
+            load_profile(values["rules"])  # fail here, not in the GC process
+        except ProfileError as error:
+            raise ConfigError(str(error)) from None
     try:
         return msgspec.convert(values, MatchConfig)
     except msgspec.ValidationError as error:
@@ -79,7 +97,7 @@ def cmd_world(args: argparse.Namespace) -> int:
     from world_sim.server import WorldServer
 
     config = config_from_args(args)
-    with open_session(connect=args.connect, listen=args.listen) as session:
+    with open_session(connect=args.connect, listen=args.listen, credentials=args.credentials) as session:
         server = WorldServer(config, session)
         signal.signal(signal.SIGTERM, lambda *_: server.request_stop("terminated"))
         signal.signal(signal.SIGINT, lambda *_: server.request_stop("interrupted"))
@@ -91,8 +109,8 @@ def cmd_gc(args: argparse.Namespace) -> int:
     from match_runtime.transport import open_session
 
     config = config_from_args(args)
-    with open_session(connect=args.connect, listen=args.listen) as session:
-        return run_gc(session, config, args.incarnation)
+    with open_session(connect=args.connect, listen=args.listen, credentials=args.credentials) as session:
+        return run_gc(session, config, args.incarnation, udp=config.gc_udp)
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
@@ -102,7 +120,7 @@ def cmd_robot(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     if (args.team, args.player) not in config.robots():
         raise ConfigError(f"robot {args.team}.{args.player} is not in a {config.players[0]}v{config.players[1]} match")
-    with open_session(connect=args.connect, listen=args.listen) as session:
+    with open_session(connect=args.connect, listen=args.listen, credentials=args.credentials) as session:
         return run_robot(session, config, args.team, args.player, args.incarnation)
 
 
@@ -117,7 +135,7 @@ def cmd_match(args: argparse.Namespace) -> int:
     if config.log_path is None:
         config = msgspec.structs.replace(config, log_path=str(run_dir / "match.mcap"))
     return run_match(config, run_dir, router=args.router, restart_crashed=args.restart_crashed,
-                     headless=args.headless)
+                     headless=args.headless, secure=not args.insecure)
 
 
 def cmd_log_digest(args: argparse.Namespace) -> int:
@@ -168,7 +186,8 @@ def cmd_inject(args: argparse.Namespace) -> int:
         change = ChannelChange(reset=args.reset, **fields)
     except ChannelConfigError as error:
         raise ConfigError(str(error)) from None
-    with open_session(connect=args.connect or match.endpoint) as session:
+    with open_session(connect=args.connect or match.endpoint,
+                      credentials=args.credentials or match.credentials) as session:
         reply = codec.CONTROL_REPLY.decode(query(session, KeySpace(match.match_id).world_control,
                                                  codec.CONTROL_REQUEST.encode(change)))
     print(f"match {match.match_id} tick {reply.tick}: {change.describe()} -> {reply.message}")
@@ -188,7 +207,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from match_runtime.transport import open_session
 
     config = config_from_args(args)
-    with open_session(connect=args.connect, listen=args.listen) as session:
+    with open_session(connect=args.connect, listen=args.listen, credentials=args.credentials) as session:
         return run_view(session, config, args.url_file)
 
 
@@ -201,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     match.add_argument("--headless", action="store_true", help="no viewer; a progress line every few sim seconds")
     match.add_argument("--router", help="use this zenoh router instead of loopback peers")
     match.add_argument("--restart-crashed", action="store_true", help="restart robot processes that die")
+    match.add_argument("--insecure", action="store_true",
+                       help="no credentials and no access control: a zenoh peer mesh, only the world's relay checks")
     match.add_argument("--run-dir", help="folder for process logs (default runs/<match id>)")
     match.set_defaults(func=cmd_match)
 
@@ -232,6 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     inject = sub.add_parser("inject", help="change a running match's team-message channel live")
     inject.add_argument("--match", dest="match_id", help="match id (default: the only running match)")
     inject.add_argument("--connect", help="zenoh endpoint (default: the match's own)")
+    inject.add_argument("--credentials", type=Path, help="control credentials (default: the match's own)")
     inject.add_argument("--loss", type=float, help="Bernoulli loss probability 0..1")
     inject.add_argument("--delay", dest="delay_ms", type=float, help="mean delay, sim ms")
     inject.add_argument("--jitter", dest="jitter_ms", type=float, help="delay standard deviation, sim ms")

@@ -37,6 +37,8 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
     gc_delay_ms: int = 0  # game-controller packet delay
     team_numbers: tuple[int, int] = (1, 2)  # GameController team numbers
     perception: str = "oracle"
+    rules: str = "custom"  # game-controller rule profile: champions_cup, challenge_shield, custom or a path
+    gc_udp: bool = False  # GameController3 UDP bridge on loopback (3838 out, 3939 in)
     ready_s: float = 10.0  # Ready before kick-off (shortened for short matches)
     set_s: float = 2.0
     start_paused: bool = False  # scenario tests step the match themselves
@@ -77,6 +79,17 @@ def parse_players(text: str) -> tuple[int, int]:
         return int(left), int(right)
     except ValueError:
         raise ConfigError(f"--players {text!r}: expected NvM, e.g. 5v5") from None
+
+
+def parse_teams(text: str) -> tuple[int, int]:
+    """``"5,12"`` -> (5, 12): GameController team numbers, 1..255 and different."""
+    try:
+        first, second = (int(part) for part in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--teams {text!r}: expected two team numbers A,B, e.g. 5,12") from None
+    if not (1 <= first <= 255 and 1 <= second <= 255) or first == second:
+        raise ConfigError(f"--teams {text!r}: team numbers must be 1..255 and different")
+    return first, second
 
 
 def save_config(config: MatchConfig, path: Path) -> None:

@@ -1,9 +1,15 @@
 """``spl match``: starts the world, the game controller and every robot, watches and stops them.
 
-The supervisor is the zenoh hub of the match (peer mode, loopback) unless a router is
-given. Children are started in their own session (Ctrl-C reaches only the supervisor,
-which stops them in order) and get SIGTERM if the supervisor itself dies, so no process
-of a match outlives it.
+By default the match is secured (``match_runtime/security.py``): the supervisor writes
+credentials for every process into ``<run dir>/security/``; the world's session is the
+match's zenoh hub (a router with authentication and access control) and every other
+process, the supervisor too, is a client of it. ``secure=False`` (``spl match
+--insecure``) or a given router: the supervisor is the hub itself (peer mode, loopback)
+and only the world's relay checks remain.
+
+Children are started in their own session (Ctrl-C reaches only the supervisor, which
+stops them in order) and get SIGTERM if the supervisor itself dies, so no process of a
+match outlives it.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ import logging
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -26,6 +33,7 @@ import zenoh
 
 from match_runtime import codec
 from match_runtime import messages as m
+from match_runtime import security
 from match_runtime.config import MOTION_TICK_MS, MatchConfig, save_config
 from match_runtime.keys import KeySpace
 from match_runtime.registry import RunningMatch, register, unregister
@@ -82,6 +90,7 @@ class MatchSupervisor:
     restart_crashed: bool = False
     view: bool = False
     on_status: Callable[[m.MatchStatus], None] | None = None
+    secure: bool = True  # credentials + the hub's access control (not with an external router)
     children: dict[str, Child] = field(default_factory=dict)
     events: list[str] = field(default_factory=list)
     last_status: m.MatchStatus | None = None
@@ -97,38 +106,111 @@ class MatchSupervisor:
         self.drops = codec.DropCounter()
         self._lock = threading.Lock()
         self.world_exit: int | None = None
+        self.credentials: security.MatchCredentials | None = None
+        self.hub_log: security.HubLogMonitor | None = None  # reads the world's output (it hosts the hub)
 
     # ------------------------------------------------------------------ start
     def start(self) -> None:
-        if self.router:
+        if self.secure and self.router:
+            self.secure = False
+            self.event("key-space security is off: an external router (--router) has none of the match's "
+                       "access control; only the world's relay checks remain")
+        if self.secure:  # the world hosts the hub; everybody, the supervisor too, is its client
+            robots = self.config.robots()
+            self.credentials = security.generate_credentials(
+                self.config.match_id, robots, self.run_dir / "security", self.endpoint)
+            security.write_hub_config(self.credentials, self.keys, robots)
+            self.hub_log = security.HubLogMonitor(self.run_dir / "world.log")
+        elif self.router:
             self.session = open_session(connect=self.router)
         else:
             self.session = open_session(listen=self.endpoint)
-        self._status_sub = self.session.declare_subscriber(
-            self.keys.match_status, decoding_handler(codec.MATCH_STATUS, self.drops, self._on_status))
-        register(RunningMatch(self.config.match_id, self.endpoint, os.getpid()))
         base = spl_command()
         common = ["--config", str(self.config_path), "--connect", self.endpoint]
-        self._add(Child("world", base + ["world", *common]))
-        self._add(Child("gc", base + ["gc", *common], participant=(0, 0)))
+
+        def identity(user: str) -> list[str]:
+            return ["--credentials", str(self.credentials.path(user))] if self.credentials else []
+
+        world_args = ["--config", str(self.config_path), *identity("world")] if self.secure else common
+        self._add(Child("world", base + ["world", *world_args]))
+        self._add(Child("gc", base + ["gc", *common, *identity("gc")], participant=(0, 0)))
         for team, player in self.config.robots():
-            argv = base + ["robot", "--team", str(team), "--player", str(player), *common]
+            argv = base + ["robot", "--team", str(team), "--player", str(player), *common,
+                           *identity(security.robot_user(team, player))]
             self._add(Child(f"robot_{team}_{player}", argv, participant=(team, player)))
         if self.view:
-            self._add(Child("view", base + ["view", *common, "--url-file", str(self.view_url_file)]))
+            self._add(Child("view", base + ["view", *common, *identity("control"),
+                                            "--url-file", str(self.view_url_file)]))
         for child in self.children.values():
-            self._spawn(child)
+            self._spawn(child)  # clients of the hub wait for it to listen
+        if self.secure:
+            try:
+                self._wait_for_hub()
+                self.session = open_session(connect=self.endpoint, credentials=self.credentials["supervisor"])
+            except Exception:
+                self._terminate_all(except_world=False)
+                raise
+        self._status_sub = self.session.declare_subscriber(
+            self.keys.match_status, decoding_handler(codec.MATCH_STATUS, self.drops, self._on_status))
+        control = str(self.credentials.path("control")) if self.credentials else None
+        register(RunningMatch(self.config.match_id, self.endpoint, os.getpid(), control))
+
+    def _wait_for_hub(self, timeout_s: float = 60.0) -> None:
+        """Until the world's hub accepts connections (or the world has died)."""
+        host, port = self.endpoint.split("/", 1)[1].rsplit(":", 1)
+        world = self.children["world"]
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                socket.create_connection((host, int(port)), timeout=0.2).close()
+                return
+            except OSError:
+                pass
+            if self._reap(world) or time.monotonic() > deadline:
+                self.world_exit = world.exit_code
+                raise RuntimeError(f"the world's zenoh hub did not come up; see {self.run_dir / 'world.log'}")
+            time.sleep(POLL_S)
+
+    def security_summary(self) -> dict[str, Any]:
+        """What the supervisor adds to the summary's ``security``: the mode and the hub's counts."""
+        if self.hub_log is None:
+            return {"mode": "insecure"}
+        self.hub_log.join()  # the world has exited: its log is complete
+        return {"mode": "acl", "hub": self.hub_log.summary()}
+
+    def _merge_security_summary(self) -> None:
+        """The world wrote the summary with its relay counts; the hub's counts join them."""
+        path = Path(self.config.summary_json) if self.config.summary_json else None
+        if path is None or not path.exists():
+            return
+        try:
+            summary = json.loads(path.read_text())
+        except ValueError:
+            return
+        summary["security"] = {**summary.get("security", {}), **self.security_summary()}
+        path.write_text(json.dumps(summary, indent=2) + "\n")
+        hub = summary["security"].get("hub")
+        if hub and (hub["acl_denied"] or hub["auth_failed"]):
+            self.event(f"key-space security: the hub denied {hub['acl_denied']} message(s) and refused "
+                       f"{hub['auth_failed']} session(s); see {self.run_dir / 'world.log'}")
 
     def _add(self, child: Child) -> None:
         self.children[child.name] = child
 
     def _spawn(self, child: Child) -> None:
         argv = child.argv + (["--incarnation", str(child.incarnation)] if child.participant else [])
-        log_file = open(self.run_dir / f"{child.name}.log", "ab")
+        env = {k: v for k, v in os.environ.items() if k != security.CREDENTIALS_ENV}  # its own, by argument
+        hosts_hub = child.name == "world" and self.hub_log is not None
+        if hosts_hub:
+            env.update(security.hub_log_env())
+        log_file = subprocess.PIPE if hosts_hub else open(self.run_dir / f"{child.name}.log", "ab")
         child.process = subprocess.Popen(
             argv, stdin=subprocess.DEVNULL, stdout=log_file, stderr=subprocess.STDOUT,
-            start_new_session=True, preexec_fn=_die_with_parent)
-        log_file.close()
+            start_new_session=True, preexec_fn=_die_with_parent, env=env)
+        if hosts_hub:
+            self.hub_log.attach(child.process.stdout)  # into world.log, counting denials
+        else:
+            log_file.close()
         child.exit_code = None
 
     def _on_status(self, _key: str, status: m.MatchStatus) -> None:
@@ -201,6 +283,7 @@ class MatchSupervisor:
                 return self.stop("interrupted")
             time.sleep(POLL_S)
         self._terminate_all(except_world=True)
+        self._merge_security_summary()
         if self.world_exit != 0:
             self.event(f"world exited with code {self.world_exit}; see {self.run_dir / 'world.log'}")
             self._write_failure_summary("world_failed")
@@ -290,6 +373,7 @@ class MatchSupervisor:
                         "restarts": c.restarts} for c in self.children.values()
                        if c.participant and c.participant[0] != 0],
             "messages": {}, "dropped": {}, "exit_reason": reason, "events": self.events,
+            "security": self.security_summary(),
         }
         Path(self.config.summary_json).write_text(json.dumps(summary, indent=2) + "\n")
 

@@ -14,6 +14,8 @@ from typing import Any
 import msgspec
 from msgspec import Struct
 
+from game_controller.commands import GcCommand  # the game controller owns its command schemas
+from game_controller.decisions import GcDecision
 from world_sim.channel import ChannelChange  # the channel model owns its live-change schema
 
 
@@ -175,7 +177,8 @@ class GcInput(Struct, frozen=True):
     facts: RefereeFacts
     return_packets: list[ReturnPacket]
     team_messages_sent: list[int]  # per team (team 1 first) on this tick
-    commands: list[SetGameState] = []  # manual commands, applied before this tick's step
+    commands: list[SetGameState | GcCommand] = []  # manual commands, applied before this tick's step
+    team_message_sizes: list[list[int]] = []  # per team, bytes of each message sent on this tick
 
 
 # --------------------------------------------------------------------------- control requests
@@ -246,7 +249,7 @@ class QueryState(Struct, tag=True, frozen=True):
 
 ControlRequest = (
     TeleportRobot | PlaceBall | PushRobot | PressChestButton | Pause | Resume | Step | SetChannel | ChannelChange
-    | ParticipantDown | StopMatch | QueryState | SetGameState
+    | ParticipantDown | StopMatch | QueryState | SetGameState | GcCommand
 )
 
 
@@ -261,8 +264,15 @@ class GcAnswer(Struct, frozen=True):
     control_packet: bytes | None  # broadcast to every robot when present
     requests: list[TeleportRobot | PlaceBall]  # ball and robot placement by the referee
     score: tuple[int, int]  # team 1 first
-    state: str  # "initial", "standby", "ready", "set", "playing", "finished"
+    state: str  # "initial", "standby", "ready", "set", "playing", "finished", "timeout"
     dropped: dict[str, int] = {}  # cumulative malformed messages per key, seen by the GC
+    decisions: list[GcDecision] = []  # every call made on this tick, with reason and facts
+    plus_x_team: int = 1  # the team attacking the goal at +x now (sides switch at half-time)
+    phase: str = "first_half"
+    game_over: bool = False
+    budget_used: tuple[int, int] = (0, 0)  # team messages counted by the rules, team 1 first
+    budget_left: tuple[int, int] = (0, 0)
+    illegal_communication: tuple[bool, bool] = (False, False)
 
 
 # --------------------------------------------------------------------------- world -> all

@@ -37,7 +37,7 @@ def _announce_view_url(supervisor: MatchSupervisor, console: Console, timeout_s:
 
 
 def run_match(config: MatchConfig, run_dir: Path, *, router: str | None, restart_crashed: bool,
-              headless: bool) -> int:
+              headless: bool, secure: bool = True) -> int:
     console = Console(stderr=False, highlight=False)
     stop_requested = threading.Event()
     printed = {"next_ms": 0}
@@ -51,7 +51,7 @@ def run_match(config: MatchConfig, run_dir: Path, *, router: str | None, restart
             console.print(status_text(status), end="\r", soft_wrap=True)
 
     supervisor = MatchSupervisor(config, run_dir, router=router, restart_crashed=restart_crashed,
-                                 view=not headless, on_status=on_status)
+                                 view=not headless, on_status=on_status, secure=secure)
     previous = {s: signal.signal(s, lambda *_: stop_requested.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         console.print(f"match {config.match_id}: {config.players[0]}v{config.players[1]}, {config.mode}, "

@@ -1,7 +1,7 @@
 """Running matches on this machine, so ``spl inject`` can find one by its match id.
 
 ``spl match`` writes ``<runtime dir>/spl-sim/matches/<match id>.json`` with its zenoh
-endpoint and pid while it runs; entries of processes that are gone are ignored.
+endpoint, pid and (secured match) the path of its ``control`` credentials while it runs; entries of processes that are gone are ignored.
 """
 
 from __future__ import annotations
@@ -23,13 +23,15 @@ class RunningMatch:
     match_id: str
     endpoint: str
     pid: int
+    credentials: str | None = None  # file of the match's control credentials (spl inject)
 
 
 def register(match: RunningMatch) -> Path:
     folder = registry_dir()
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{match.match_id}.json"
-    path.write_text(json.dumps({"match_id": match.match_id, "endpoint": match.endpoint, "pid": match.pid}))
+    path.write_text(json.dumps({"match_id": match.match_id, "endpoint": match.endpoint, "pid": match.pid,
+                                "credentials": match.credentials}))
     return path
 
 

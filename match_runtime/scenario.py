@@ -24,13 +24,13 @@ STARTUP_WALL_S = 120.0
 
 class ScenarioMatch:
     def __init__(self, run_dir: Path, players: str = "1v1", *, seed: int = 1,
-                 restart_crashed: bool = False, **config_fields) -> None:
+                 restart_crashed: bool = False, secure: bool = True, **config_fields) -> None:
         match_id = config_fields.pop("match_id", f"scn{time.monotonic_ns() % 10**9}")
         config = MatchConfig(match_id=match_id, players=parse_players(players), seed=seed, mode="lockstep",
                              start_paused=True, log_path=str(run_dir / "match.mcap"),
                              summary_json=str(run_dir / "summary.json"), **config_fields)
         self.config = config
-        self.supervisor = MatchSupervisor(config, run_dir, restart_crashed=restart_crashed)
+        self.supervisor = MatchSupervisor(config, run_dir, restart_crashed=restart_crashed, secure=secure)
         self.exit_code: int | None = None
         self.supervisor.start()
         self._watch = threading.Thread(target=self._supervise, daemon=True)

@@ -4,21 +4,31 @@ Default topology: the supervisor (``spl match``) listens on a loopback TCP port 
 peer mode; every other process connects to it and the peers find each other by gossip,
 so traffic goes peer to peer. ``--router ENDPOINT`` points everything at an existing
 zenoh router instead (robots on other machines).
+
+With credentials (``match_runtime/security.py``, the default of ``spl match``) the world's
+session is the match's hub, a zenoh router that authenticates every session and applies
+the match's access control, and every other process is a zenoh client of it.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
 import socket
 import time
-from typing import Any, Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
 
 import zenoh
 
 from match_runtime.codec import Codec, DecodeError, DropCounter
 
+if TYPE_CHECKING:
+    from match_runtime.security import Credentials
+
 log = logging.getLogger(__name__)
+CREDENTIALS_ENV = "SPL_CREDENTIALS"  # the same as security.CREDENTIALS_ENV
 
 
 def free_loopback_port() -> int:
@@ -27,8 +37,28 @@ def free_loopback_port() -> int:
         return probe.getsockname()[1]
 
 
-def session_config(connect: str | None = None, listen: str | None = None) -> zenoh.Config:
-    """Peer on loopback, multicast scouting off (the sandbox and CI have no multicast)."""
+def session_config(connect: str | None = None, listen: str | None = None,
+                   credentials: Credentials | str | Path | None = None) -> zenoh.Config:
+    """Peer on loopback, multicast scouting off (the sandbox and CI have no multicast).
+
+    With ``credentials`` (a ``security.Credentials`` or the path of its file): a client of
+    the hub at ``connect`` (default: the endpoint in the credentials) that authenticates
+    with them; a client does not listen, so ``listen`` must be None. The world's
+    credentials name the hub's config instead: its session is the hub (a router).
+    """
+    if credentials is not None:
+        from match_runtime.security import client_config, hub_session_config, load_credentials
+
+        if isinstance(credentials, (str, Path)):
+            credentials = load_credentials(credentials)
+        if credentials.hub_config:  # the world: it hosts the match's hub
+            return zenoh.Config.from_json5(json.dumps(hub_session_config(credentials, listen, connect)))
+        if listen:
+            raise ValueError("a process with credentials is a client of the hub and does not listen")
+        endpoint = connect or credentials.endpoint
+        if not endpoint:
+            raise ValueError(f"no endpoint to connect to for {credentials.user}")
+        return zenoh.Config.from_json5(json.dumps(client_config(credentials, endpoint)))
     conf: dict[str, Any] = {
         "mode": "peer",
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": True}},
@@ -39,9 +69,13 @@ def session_config(connect: str | None = None, listen: str | None = None) -> zen
     return zenoh.Config.from_json5(json.dumps(conf))
 
 
-def open_session(connect: str | None = None, listen: str | None = None) -> zenoh.Session:
+def open_session(connect: str | None = None, listen: str | None = None,
+                 credentials: Credentials | str | Path | None = None) -> zenoh.Session:
+    """``credentials`` default to the file named by ``$SPL_CREDENTIALS``, if set."""
     zenoh.try_init_log_from_env()
-    return zenoh.open(session_config(connect, listen))
+    if credentials is None and not listen and os.environ.get(CREDENTIALS_ENV):
+        credentials = os.environ[CREDENTIALS_ENV]
+    return zenoh.open(session_config(connect, listen, credentials))
 
 
 def declare_publisher(session: zenoh.Session, key: str, drop_when_congested: bool = False) -> zenoh.Publisher:

@@ -42,13 +42,17 @@ class RefereeFactsTracker:
     def __init__(self, field: FieldDimensions = FIELD, plus_x_scoring_team: int = 1) -> None:
         """``plus_x_scoring_team``: the team that scores in the goal at +x (1 in the first half)."""
         self.field = field
-        self.plus_x_scoring_team = plus_x_scoring_team
-        self.minus_x_scoring_team = 2 if plus_x_scoring_team == 1 else 1
+        self.set_plus_x_scoring_team(plus_x_scoring_team)
         margin = field.line_width_mm / 2 + field.ball_radius_mm
         self._out_x_mm = field.half_length_mm + margin  # whole ball beyond the goal line
         self._out_y_mm = field.half_width_mm + margin  # whole ball beyond the touchline
         self._crossbar_underside_mm = field.goal_height_mm - field.goal_post_diameter_mm
         self.reset()
+
+    def set_plus_x_scoring_team(self, team: int) -> None:
+        """Sides switch at half-time: the game controller says who attacks +x now."""
+        self.plus_x_scoring_team = team
+        self.minus_x_scoring_team = 2 if team == 1 else 1
 
     def reset(self) -> None:
         """Forget the ball's history (after the ball was placed): no last touch, facts armed."""

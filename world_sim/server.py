@@ -20,6 +20,7 @@ import logging
 import queue
 import threading
 import time
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from typing import Any
 import msgspec
 import zenoh
 
+from game_controller.summary import GcSummaryBuilder
 from match_runtime import codec
 from match_runtime import messages as m
 from match_runtime.config import COGNITION_EVERY_TICKS, MOTION_TICK_MS, MatchConfig
@@ -46,6 +48,7 @@ RESEND_INTERVAL_S = 0.2  # lockstep: re-send a tick's input to a silent particip
 STATUS_EVERY_TICKS = 100  # status line and log flush once per sim second
 REALTIME_MAX_BEHIND_S = 0.5  # realtime: re-anchor the pacing when this far behind
 GC = (0, 0)
+GC_COMMAND_TYPES = typing.get_args(m.GcCommand)
 
 EXIT_OK = 0
 EXIT_STARTUP_TIMEOUT = 3
@@ -85,10 +88,12 @@ class WorldServer:
         self.physics = PhysicsWorld(self.robot_ids)
         self.facts_tracker = RefereeFactsTracker()
         self.robot_facts = RobotFactsTracker()
+        self.gc_summary = GcSummaryBuilder(config.rules)
         self.channel = ChannelModel(config.seed, config=match_channel_config(config))
         self._gc_team_numbers = {1: config.team_numbers[0], 2: config.team_numbers[1]}
         self.recorder = MatchRecorder(config.log_path, config.match_id) if config.log_path else None
         self.drops = codec.DropCounter()
+        self.security_rejections: dict[str, int] = {}  # relay check: sender identity against the key
         self.participants: dict[tuple[int, int], Participant] = {
             rid: Participant(*rid) for rid in self.robot_ids}
         self.participants[GC] = Participant(0, 0)
@@ -112,6 +117,7 @@ class WorldServer:
         self._return_packets: list[tuple[int, m.ReturnPacket]] = []
         self._gc_commands: list[m.SetGameState] = []
         self._team_messages_sent = [0, 0]
+        self._team_message_sizes: list[list[int]] = [[], []]
         self._chest_presses = {rid: 0 for rid in self.robot_ids}
         self._wall_start = time.monotonic()
         for team, player in self.robot_ids:
@@ -146,6 +152,7 @@ class WorldServer:
         rid = (answer.team, answer.player)
         if parsed is None or parsed[:2] != rid or rid not in self.participants:
             self.drops.drop(key, f"answer of robot {rid} on the key of another robot")
+            self._security_reject("answer_identity", key, f"answer claims to be robot {rid}")
             if answer.team in (1, 2):
                 self.channel.record_rejected(answer.team)
             return
@@ -165,6 +172,10 @@ class WorldServer:
         rid = (hello.team, hello.player)
         if rid not in self.participants or (hello.role == "gc") != (rid == GC):
             self.drops.drop(key, f"hello from unknown participant {rid}")
+            return
+        if key != (self.keys.gc_hello if rid == GC else self.keys.robot_hello(*rid)):
+            self.drops.drop(key, f"hello of {rid} on the key of another participant")
+            self._security_reject("hello_identity", key, f"hello claims to be {hello.role} {rid}")
             return
         with self._arrived:
             self._joins.append(hello)
@@ -286,9 +297,10 @@ class WorldServer:
             self._record(self.keys.robot_sensors(*rid), frame)
             sent[rid] = payload
         gc_input = m.GcInput(self.tick, self.sim_time_ms, self.facts, returns_due,
-                             list(self._team_messages_sent), self._gc_commands)
+                             list(self._team_messages_sent), self._gc_commands, self._team_message_sizes)
         self._gc_commands = []
         self._team_messages_sent = [0, 0]
+        self._team_message_sizes = [[], []]
         payload = codec.GC_INPUT.encode(gc_input)
         self._gc_input_pub.put(payload)
         self._record(self.keys.gc_input, gc_input)
@@ -341,6 +353,7 @@ class WorldServer:
                 participant.dropped = answer.dropped
                 if answer.team_message is not None:
                     self._team_messages_sent[rid[0] - 1] += 1  # an illegal message still uses budget
+                    self._team_message_sizes[rid[0] - 1].append(len(answer.team_message))
                     if self._team_message_is_legal(rid, answer.team_message):
                         mates = [r for r in self.robot_ids if r[0] == rid[0] and r != rid
                                  and self.participants[r].active]
@@ -361,6 +374,10 @@ class WorldServer:
                 self._gc_packets.append((arrival, answer.control_packet))
             for request in answer.requests:
                 self._apply_placement(request)
+            self.gc_summary.add(answer)
+            self.facts_tracker.set_plus_x_scoring_team(answer.plus_x_team)
+            if answer.game_over and self.stop_reason is None:
+                self.stop_reason = "game_over"
             with self._lock:
                 self.score, self.game_state = tuple(answer.score), answer.state
 
@@ -373,8 +390,18 @@ class WorldServer:
             return False
         if message.player != rid[1] or message.team != self._gc_team_numbers[rid[0]]:
             self._note_rejection(rid, f"team message claims to be {message.team}.{message.player}")
+            self._security_reject("team_message_identity", self.keys.robot_answer(*rid),
+                                  f"team message claims to be {message.team}.{message.player}")
             return False
         return True
+
+    def _security_reject(self, kind: str, key: str, reason: str) -> None:
+        """Count (summary ``security.rejected``) and log a message sent as someone else."""
+        with self._lock:
+            count = self.security_rejections[kind] = self.security_rejections.get(kind, 0) + 1
+        if str(count).rstrip("0") == "1":  # the 1st, 10th, 100th, ...
+            log.warning("security: rejected %s on %s: %s (%d %s so far)", kind, self.keys.relative(key),
+                        reason, count, kind)
 
     def _note_rejection(self, rid: tuple[int, int], reason: str) -> None:
         key = self.keys.robot_answer(*rid)
@@ -429,8 +456,8 @@ class WorldServer:
                          self.channel.apply(change, self.sim_time_ms))
             elif isinstance(request, m.StopMatch):
                 self.stop_reason = request.reason
-            elif isinstance(request, m.SetGameState):
-                self._gc_commands.append(request)
+            elif isinstance(request, (m.SetGameState, *GC_COMMAND_TYPES)):
+                self._gc_commands.append(request)  # relayed inside the next GcInput
             elif isinstance(request, m.PressChestButton):
                 if (request.team, request.player) not in self._chest_presses:
                     self._reply(query, False, f"no robot {request.team}.{request.player}")
@@ -543,11 +570,12 @@ class WorldServer:
                  "cognition_cycles": p.cognition_cycles, "lagging": p.lagging,
                  "crashes": p.crashes, "restarts": p.restarts}
                 for rid, p in sorted(self.participants.items()) if rid != GC],
-            "gc": {"motion_cycles": self.participants[GC].motion_cycles,
+            "gc": {**self.gc_summary.to_dict(), "motion_cycles": self.participants[GC].motion_cycles,
                    "lagging": self.participants[GC].lagging},
             "messages": dict(sorted(self.message_counts.items())),
             "dropped": dict(sorted(dropped.items())),
             "teamcomm": self.channel.summary(),
+            "security": {"rejected": dict(sorted(self.security_rejections.items()))},
             "exit_reason": status.exit_reason,
         }
 

@@ -276,3 +276,80 @@ def test_fuzz_only_wire_error(decoder, valid):
             rejected += 1
     assert decoded + rejected == 10_000
     assert rejected > 2500 and decoded > 0
+
+
+# --------------------------------------------------------------------------- more vectors
+def test_decode_hand_built_standby_timeout_shootout_and_no_kicking_team():
+    data = decode_control_data(bytes(hand_control(state=5, kickingTeam=255, setPlay=0)))
+    assert data.state is GameState.STANDBY and data.kicking_team == 255
+    data = decode_control_data(bytes(hand_control(state=0, gamePhase=3, secondaryTime=300)))
+    assert data.state is GameState.INITIAL and data.game_phase is GamePhase.TIMEOUT
+    assert data.secondary_time == 300
+    buf = hand_control(gamePhase=1, firstHalf=0, secsRemaining=-7)
+    put(buf, TEAMS_OFFSET + TEAM_FIELDS["penaltyShot"][0], "B", 3)
+    put(buf, TEAMS_OFFSET + TEAM_FIELDS["singleShots"][0], "H", 0b101)
+    data = decode_control_data(bytes(buf))
+    assert data.game_phase is GamePhase.PENALTY_SHOOT_OUT and data.first_half is False
+    assert data.secs_remaining == -7
+    assert data.teams[0].penalty_shot == 3 and data.teams[0].single_shots == 0b101
+
+
+def test_message_budget_is_little_endian_u16():
+    buf = hand_control()
+    base = TEAMS_OFFSET + TEAM_FIELDS["messageBudget"][0]
+    buf[base:base + 2] = bytes([0xB0, 0x04])  # 1200
+    assert decode_control_data(bytes(buf)).teams[0].message_budget == 1200
+    buf[base:base + 2] = bytes([0xFF, 0xFF])
+    assert decode_control_data(bytes(buf)).teams[0].message_budget == 65535
+
+
+@pytest.mark.parametrize("penalty", [p for p in Penalty])
+def test_every_penalty_id_decodes(penalty):
+    buf = hand_control()
+    slot = TEAMS_OFFSET + TEAM_SIZE + PLAYERS_OFFSET + 2 * 6  # second team, player 7
+    buf[slot], buf[slot + 1] = int(penalty), 255
+    robot = decode_control_data(bytes(buf)).teams[1].players[6]
+    assert robot == RobotInfo(penalty, 255)
+
+
+@pytest.mark.parametrize("value", [12, 13, 16, 255])
+def test_unknown_penalty_ids_are_rejected(value):
+    buf = hand_control()
+    buf[TEAMS_OFFSET + TEAM_SIZE + PLAYERS_OFFSET + 2 * 19] = value  # player 20 of team 2
+    with pytest.raises(WireError):
+        decode_control_data(bytes(buf))
+
+
+def test_return_data_player_20_and_negative_values():
+    data = decode_return_data(bytes(hand_return(playerNum=20, teamNum=255, fallen=0, pose0=-4500.0,
+                                                ballAge=12.5)))
+    assert data.player_num == 20 and data.team_num == 255 and data.fallen is False
+    assert data.pose[0] == -4500.0 and data.ball_age_s == 12.5
+
+
+def test_10000_truncated_or_extended_packets_are_all_rejected():
+    rng = np.random.default_rng(7)
+    for decoder, valid in ((decode_control_data, bytes(hand_control())),
+                           (decode_return_data, bytes(hand_return()))):
+        for _ in range(10_000):
+            length = int(rng.integers(0, 2 * len(valid) + 2))
+            if length == len(valid):
+                length += 1
+            raw = (valid * 3)[:length]
+            with pytest.raises(WireError):
+                decoder(raw)
+
+
+def test_10000_random_packets_of_the_exact_size_never_raise_anything_else():
+    rng = np.random.default_rng(11)
+    for decoder, size, header in ((decode_control_data, 118, b"RGme\x12"), (decode_return_data, 32, b"RGrt\x04")):
+        rejected = 0
+        for index in range(10_000):
+            raw = rng.integers(0, 256, size=size, dtype=np.uint8).tobytes()
+            if index % 2:
+                raw = header + raw[5:]  # good header, random body
+            try:
+                decoder(raw)
+            except WireError:
+                rejected += 1
+        assert rejected >= 5_000  # every packet with a random header is rejected
