@@ -30,6 +30,8 @@ def _add_match_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--deadline-ms", type=int, help="lockstep wall-clock wait per tick")
     group.add_argument("--loss", type=float, help="team-message loss probability 0..1")
     group.add_argument("--delay", type=int, dest="delay_ms", help="team-message delay in sim ms")
+    group.add_argument("--physics", choices=["kinematic", "dynamic"],
+                       help="robot bodies: kinematic (default, fast) or the articulated Nao (dynamic)")
     group.add_argument("--perception", choices=["oracle"],
                        help="robot percepts: the hardware layer's percept oracle (vision lands later)")
     group.add_argument("--rules", help="rule profile: champions_cup, challenge_shield, custom (default) or a JSON path")
@@ -55,7 +57,7 @@ def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
     base = load_config(args.config) if getattr(args, "config", None) else MatchConfig()
     values = msgspec.structs.asdict(base)
     fields = ("match_id", "duration", "seed", "mode", "speed", "deadline_ms", "loss", "delay_ms",
-              "perception", "rules", "gc_udp", "log_path", "summary_json")
+              "physics", "perception", "rules", "gc_udp", "log_path", "summary_json")
     for name in fields:
         value = getattr(args, name, None)
         if value is not None:

@@ -37,6 +37,7 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
     gc_delay_ms: int = 0  # game-controller packet delay
     team_numbers: tuple[int, int] = (1, 2)  # GameController team numbers
     perception: str = "oracle"
+    physics: str = "kinematic"  # "kinematic" (rigid bodies moved by the walk plan) or "dynamic" (articulated Nao)
     rules: str = "custom"  # game-controller rule profile: champions_cup, challenge_shield, custom or a path
     gc_udp: bool = False  # GameController3 UDP bridge on loopback (3838 out, 3939 in)
     ready_s: float = 10.0  # Ready before kick-off (shortened for short matches)
@@ -59,6 +60,8 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
             raise ConfigError("delay_ms and gc_delay_ms must be >= 0")
         if self.duration_s <= 0:
             raise ConfigError(f"duration_s: {self.duration_s} must be > 0")
+        if self.physics not in ("kinematic", "dynamic"):
+            raise ConfigError(f"physics: {self.physics!r} is not kinematic or dynamic")
         if self.perception != "oracle":
             raise ConfigError(f"perception: {self.perception!r} is not available (oracle)")
 

@@ -39,7 +39,8 @@ from match_runtime.transport import declare_publisher, decoding_handler
 from teamcomm.team_message import TeamMessageError
 from teamcomm.team_message import decode as decode_team_message
 from world_sim.channel import ChannelModel, match_channel_config
-from world_sim.physics import PhysicsWorld
+from world_sim.nao_model import JOINT_INDEX
+from world_sim.physics import PhysicsParams, PhysicsWorld
 from world_sim.referee_facts import RefereeFactsTracker, RobotFactsTracker
 
 log = logging.getLogger(__name__)
@@ -85,7 +86,7 @@ class WorldServer:
         self.session = session
         self.keys = KeySpace(config.match_id)
         self.robot_ids = config.robots()
-        self.physics = PhysicsWorld(self.robot_ids)
+        self.physics = PhysicsWorld(self.robot_ids, PhysicsParams(fidelity=config.physics), seed=config.seed)
         self.facts_tracker = RefereeFactsTracker()
         self.robot_facts = RobotFactsTracker()
         self.gc_summary = GcSummaryBuilder(config.rules)
@@ -270,13 +271,19 @@ class WorldServer:
             last = self.participants[rid].last_answer
             others = [m.SceneRobot(t.team, t.player, t.pose_field, t.fallen)
                       for t in self.truth.robots if (t.team, t.player) != rid]
+            if self.physics.fidelity == "dynamic":
+                head_yaw = self.physics.sensor_truth(*rid).joint_angles_rad[JOINT_INDEX["HeadYaw"]]
+            else:
+                head_yaw = last.motion.head_yaw_rad if last is not None else 0.0
             snapshot = m.SceneSnapshot(
                 own_pose_field=self.physics.robot_pose(*rid),
-                head_yaw_rad=last.motion.head_yaw_rad if last is not None else 0.0,
+                head_yaw_rad=head_yaw,
                 ball_field_mm=self.truth.ball_field_mm, robots=others)
         presses, self._chest_presses[rid] = self._chest_presses[rid], 0
+        readings = self.physics.sensors(*rid)
         return m.SensorFrame(self.tick, self.sim_time_ms, cognition, self.physics.is_fallen(*rid),
-                             team_messages, gc_packets, snapshot, chest_button_presses=presses)
+                             team_messages, gc_packets, snapshot, **readings.frame_fields(),
+                             chest_button_presses=presses)
 
     def _due(self, pending: list[tuple[int, Any]]) -> tuple[list[Any], list[tuple[int, Any]]]:
         now = self.sim_time_ms

@@ -347,3 +347,38 @@ def test_running_into_a_standing_robot_fells_it():
         if world.is_fallen(2, 1):
             break
     assert world.is_fallen(2, 1) and not world.is_fallen(1, 1)
+
+
+# --------------------------------------------------------------------------- fidelity, sensors, commands
+def test_kinematic_is_the_default_fidelity() -> None:
+    world = PhysicsWorld([(1, 1)], seed=5)
+    assert world.fidelity == "kinematic" and world.dynamic_world is None
+    assert world.torso_height_m(1, 1) == pytest.approx(PARAMS.robot_torso_height_mm / 1000.0)
+    readings = world.sensors(1, 1)
+    assert len(readings.joint_angles_rad) == 24 and len(readings.fsr_left_kg) == 4
+    assert world.sensor_truth(1, 1).accelerometer_mps2 == pytest.approx((0.0, 0.0, PARAMS.gravity_mps2))
+
+
+def test_unusable_joint_targets_are_ignored_and_counted() -> None:
+    world = PhysicsWorld([(1, 1)])
+    world.set_robot_pose(1, 1, Pose2D(0.0, 0.0, 0.0))
+    world.command_motion(1, 1, MotionOutput(Pose2D(2.0, 0.0, 0.0), None, 0.3, [0.1] * 3))
+    world.step(TICK_S)
+    assert world.invalid_commands == {(1, 1): 1}
+    assert world.robot_pose(1, 1).x_mm > 1.0  # the walk itself is used
+    assert world.sensor_truth(1, 1).joint_angles_rad[0] == pytest.approx(0.3)  # HeadYaw from the command
+
+
+def test_a_fall_by_collision_lies_the_robot_down_in_the_direction_it_was_hit() -> None:
+    world = PhysicsWorld([(1, 1), (2, 1)])
+    world.set_robot_pose(1, 1, Pose2D(-400.0, 0.0, 0.0))
+    world.set_robot_pose(2, 1, Pose2D(0.0, 0.0, math.pi))  # facing the runner: hit in the chest
+    speed_mmps = world.params.fall_collision_speed_mps * 1000 * 1.2
+    for _ in range(100):
+        world.command_motion(1, 1, MotionOutput(Pose2D(speed_mmps * 0.01, 0.0, 0.0), None, 0.0))
+        world.step()
+        if world.is_fallen(2, 1):
+            break
+    assert world.is_fallen(2, 1)
+    ax, ay, az = world.sensor_truth(2, 1).accelerometer_mps2
+    assert (ax, ay, az) == pytest.approx((PARAMS.gravity_mps2, 0.0, 0.0), abs=1e-6)  # on its back
