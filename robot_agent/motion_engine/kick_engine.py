@@ -1,0 +1,341 @@
+"""Dynamic kick (report 2.2): lean, prepare, execute, prepare back, lean back.
+
+The only input is the kick target (a point relative to the robot); the ball position is
+read once, at the start of the prepare phase, so the kick adapts to the ball model up to
+that moment. Kicks start and end in the walking engine's standing posture.
+
+* lean: the CoM moves over the standing foot (``comOffsetX``/``comOffsetY`` from its ankle,
+  lowered by ``comHeightDrop`` for reach) and the body rolls towards it
+  (``leanRollFront``/``leanRollSide``: front and side kicks lean differently);
+* prepare: the kicking foot lifts (``liftHeight``) and moves so that its contact point
+  lies ``prepareDistance`` before the ball on the circle around it, opposite the kick
+  direction, at ``strikeHeight``;
+* execute: one straight, fast motion of the contact point through the ball centre and
+  ``followThrough`` beyond, its speed at the ball the strike speed;
+* prepare back: the foot returns above its start and is put down where it was;
+* lean back: CoM and roll back to standing on both feet.
+
+Direction: the angle from the ball to the target, robot frame. Front kicks (the kicking
+foot on the ball's side, toes first) take 0 .. ``frontAngleMax`` (25 deg) to either side,
+side kicks (the inner side of the foot, the right foot kicking to the left and vice
+versa) ``sideAngleMin`` .. ``sideAngleMax`` (65 .. 90 deg); other directions are moved to
+the nearest of these ranges (reported in ``KickPlan.direction``).
+
+The kicking foot stays in a box before the standing foot (``maxReachX``, ``maxReachY``,
+``minFootDistance``) and the same closed-form IK as the walk places both legs (the
+standing leg chooses the HipYawPitch). Geometry is static (slow lean, no ZMP dynamics):
+report 2.2 notes a fast kick cannot be stabilised reactively anyway.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_agent.motion_engine import kinematics as kin
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine.parameters import (
+    KICK_FILE,
+    KickParams,
+    WalkingParams,
+    load_kick,
+)
+
+LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK, DONE = (
+    "lean", "prepare", "execute", "prepare_back", "lean_back", "done")
+PHASES = (LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK)
+_JOINT_MIN = nao.JOINT_MIN.tolist()
+_JOINT_MAX = nao.JOINT_MAX.tolist()
+
+
+def _smooth(u: float) -> float:
+    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+    return u * u * (3.0 - 2.0 * u)
+
+
+def _lerp(a: float, b: float, u: float) -> float:
+    return a + (b - a) * u
+
+
+@dataclass(frozen=True)
+class KickPlan:
+    """The kick as planned at the start of the prepare phase (robot frame, m, rad)."""
+
+    kind: str  # "front" or "side"
+    kicking_side: int  # nao_model.LEFT / RIGHT
+    direction: float  # kick direction used (after moving it into the allowed ranges)
+    requested_direction: float  # ball -> target
+    ball: tuple[float, float]
+    foot_yaw: float
+    prepare_ankle: tuple[float, float]  # kicking ankle before the strike
+    end_ankle: tuple[float, float]  # after the follow-through
+    strike_speed: float  # m/s of the contact point at the ball
+    execute_ticks: int
+    clipped: bool  # the reach box moved the strike off the ball's line or halved it
+
+
+@dataclass(frozen=True)
+class KickFrame:
+    joints: np.ndarray
+    stiffness: np.ndarray
+    phase: str
+    done: bool
+    contact: bool  # the contact point reaches the ball on this tick
+    plan: KickPlan | None
+    reachable: bool
+    com: tuple[float, float]  # robot frame
+
+
+def kick_direction(params: KickParams, angle: float) -> tuple[str, float]:
+    """The kick kind and the direction moved into the allowed ranges."""
+    a = abs(math.remainder(angle, 2.0 * math.pi))
+    sign = 1.0 if math.remainder(angle, 2.0 * math.pi) >= 0.0 else -1.0
+    front, side_min, side_max = params.front_angle_max, params.side_angle_min, params.side_angle_max
+    if a <= front:
+        return "front", sign * a
+    if a >= side_min:
+        return "side", sign * min(a, side_max)
+    if a - front <= side_min - a:
+        return "front", sign * front
+    return "side", sign * side_min
+
+
+class KickEngine:
+    """Plays one kick at a time; ``start`` then ``tick`` every 10 ms until ``done``."""
+
+    def __init__(self, walking: WalkingParams, stand_joints: np.ndarray,
+                 stand_feet: tuple[tuple[float, float], tuple[float, float]], zh: float,
+                 params: KickParams | None = None, dt: float = 0.01) -> None:
+        """``stand_feet``: the standing ankles' ground points (robot frame); ``zh``: the
+        standing CoM height; ``stand_joints``: the walk's standing posture."""
+        self.params = params if params is not None else load_kick(KICK_FILE)
+        self.walking = walking
+        self.dt = dt
+        self.zh = zh
+        self.stand_joints = np.array(stand_joints, dtype=float)
+        self.stand_feet = stand_feet
+        self._joints = self.stand_joints.tolist()
+        self.phase = DONE
+        self.plan: KickPlan | None = None
+
+    # ----------------------------------------------------------------------- control
+    def start(self, target: tuple[float, float], strike_speed: float | None = None) -> None:
+        """Begin a kick towards ``target`` (robot frame, m); ``strike_speed`` m/s."""
+        p = self.params
+        self.target = (float(target[0]), float(target[1]))
+        speed = p.default_strike_speed if strike_speed is None or strike_speed <= 0.0 \
+            else strike_speed
+        self.strike_speed = min(speed, p.max_strike_speed)
+        self.phase = LEAN
+        self._tick = 0
+        self.plan = None
+        self._contact_done = False
+        self._joints = self.stand_joints.tolist()
+        # The standing foot is chosen now from the target side; refined at prepare.
+        self.kicking_side = nao.LEFT if self.target[1] >= 0.0 else nao.RIGHT
+
+    @property
+    def active(self) -> bool:
+        return self.phase != DONE
+
+    def _ticks(self, seconds: float) -> int:
+        return max(1, round(seconds / self.dt))
+
+    # ----------------------------------------------------------------------- planning
+    def _plan(self, ball: tuple[float, float]) -> KickPlan:
+        p = self.params
+        dx, dy = self.target[0] - ball[0], self.target[1] - ball[1]
+        requested = math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else 0.0
+        kind, direction = kick_direction(p, requested)
+        if kind == "front":
+            kicking = nao.LEFT if ball[1] >= 0.0 else nao.RIGHT
+            yaw = direction
+            contact = (p.foot_contact_front, 0.0)
+        else:
+            kicking = nao.RIGHT if direction > 0.0 else nao.LEFT
+            sign = 1.0 if kicking == nao.LEFT else -1.0  # inner side is -sign y
+            yaw = direction + sign * math.pi / 2.0
+            contact = (0.04, -sign * p.foot_contact_side)
+        c, s = math.cos(yaw), math.sin(yaw)
+        cx, cy = c * contact[0] - s * contact[1], s * contact[0] + c * contact[1]
+        ux, uy = math.cos(direction), math.sin(direction)
+        standing = self.stand_feet[1 - kicking]
+
+        def along(distance: float) -> tuple[float, float]:
+            return (ball[0] + ux * distance - cx, ball[1] + uy * distance - cy)
+
+        # The strike stays on the line through the ball: a start or end outside the reach
+        # box is moved along the line (shorter run-up or follow-through) if that helps.
+        prepare_c, clip_a = self._on_line(kicking, standing, along, -p.prepare_distance)
+        end_c, clip_b = self._on_line(kicking, standing, along, p.follow_through)
+        path = math.hypot(end_c[0] - prepare_c[0], end_c[1] - prepare_c[1])
+        # Smoothstep progress along the path: the peak speed, 1.5 path / duration, in the
+        # middle of the strike (near the ball), is the strike speed.
+        ticks = max(3, round(1.5 * path / self.strike_speed / self.dt))
+        return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c, end_c,
+                        self.strike_speed, ticks, clip_a or clip_b)
+
+    def _on_line(self, kicking: int, standing: tuple[float, float], along,
+                 distance: float) -> tuple[tuple[float, float], bool]:
+        point, clipped = self._reach(kicking, standing, along(distance))
+        if not clipped:
+            return point, False
+        lo, hi = 0.0, 1.0  # share of the distance that still fits
+        if self._reach(kicking, standing, along(0.0))[1]:
+            return point, True  # even the ball's own position is out of reach
+        for _ in range(30):
+            mid = (lo + hi) / 2.0
+            if self._reach(kicking, standing, along(distance * mid))[1]:
+                hi = mid
+            else:
+                lo = mid
+        shortened = self._reach(kicking, standing, along(distance * lo))[0]
+        return shortened, lo < 0.5  # a lot shorter: report it
+
+    def _reach(self, kicking: int, standing: tuple[float, float],
+               ankle: tuple[float, float]) -> tuple[tuple[float, float], bool]:
+        p = self.params
+        sign = 1.0 if kicking == nao.LEFT else -1.0
+        x = min(max(ankle[0], standing[0] - 0.04), standing[0] + p.max_reach_x)
+        lateral = sign * (ankle[1] - standing[1])
+        lateral = min(max(lateral, p.min_foot_distance), p.max_reach_y)
+        out = (x, standing[1] + sign * lateral)
+        clipped = abs(out[0] - ankle[0]) > 1e-9 or abs(out[1] - ankle[1]) > 1e-9
+        return out, clipped
+
+    # ----------------------------------------------------------------------- one tick
+    def tick(self, ball: tuple[float, float] | None = None) -> KickFrame:
+        """Advance one tick. ``ball``: the ball (robot frame, m), read at prepare start."""
+        p = self.params
+        if self.phase == DONE:
+            return self._frame(self.stand_joints.tolist(), (0.0, 0.0), False, True)
+        self._tick += 1
+        phase_ticks = {LEAN: self._ticks(p.lean_duration),
+                       PREPARE: self._ticks(p.prepare_duration),
+                       PREPARE_BACK: self._ticks(p.prepare_back_duration),
+                       LEAN_BACK: self._ticks(p.lean_back_duration)}
+        if self.phase == EXECUTE and self.plan is not None:
+            phase_ticks[EXECUTE] = self.plan.execute_ticks
+        if self._tick > phase_ticks[self.phase]:
+            index = PHASES.index(self.phase) + 1
+            if index >= len(PHASES):
+                self.phase = DONE
+                self._joints = self.stand_joints.tolist()
+                return self._frame(self._joints, (0.0, 0.0), False, True)
+            self.phase = PHASES[index]
+            self._tick = 1
+            if self.phase == PREPARE:
+                ball_used = ball if ball is not None else (0.15, 0.05 if self.target[1] >= 0
+                                                           else -0.05)
+                self.plan = self._plan((float(ball_used[0]), float(ball_used[1])))
+                self.kicking_side = self.plan.kicking_side
+            phase_ticks[EXECUTE] = self.plan.execute_ticks if self.plan else 1
+        u = self._tick / phase_ticks[self.phase]
+        return self._pose(u)
+
+    def _pose(self, u: float) -> KickFrame:
+        p = self.params
+        kicking = self.kicking_side
+        standing = 1 - kicking
+        stand_k = self.stand_feet[kicking]
+        stand_s = self.stand_feet[standing]
+        inward = -1.0 if standing == nao.LEFT else 1.0  # towards the kicking foot
+        com_lean = (stand_s[0] + p.com_offset_x, stand_s[1] + inward * p.com_offset_y)
+        kind = self.plan.kind if self.plan is not None else "front"
+        roll_lean = (p.lean_roll_side if kind == "side" else p.lean_roll_front) * (
+            -1.0 if standing == nao.LEFT else 1.0)
+        lean = 1.0
+        if self.phase == LEAN:
+            lean = _smooth(u)
+        elif self.phase == LEAN_BACK:
+            lean = 1.0 - _smooth(u)
+        com = (com_lean[0] * lean, com_lean[1] * lean)
+        roll = roll_lean * lean
+        height = self.zh - p.com_height_drop * lean
+        foot = (stand_k[0], stand_k[1], 0.0, 0.0)  # x, y, z, yaw of the kicking sole
+        contact = False
+        plan = self.plan
+        if plan is not None and self.phase in (PREPARE, EXECUTE, PREPARE_BACK):
+            if self.phase == PREPARE:
+                move = _smooth((u - 0.2) / 0.8)
+                if u < 0.6:
+                    z = p.lift_height * _smooth(u / 0.3)
+                else:
+                    z = _lerp(p.lift_height, p.strike_height, _smooth((u - 0.6) / 0.4))
+                foot = (_lerp(stand_k[0], plan.prepare_ankle[0], move),
+                        _lerp(stand_k[1], plan.prepare_ankle[1], move), z,
+                        plan.foot_yaw * move)
+            elif self.phase == EXECUTE:
+                f = _smooth(u)
+                foot = (_lerp(plan.prepare_ankle[0], plan.end_ankle[0], f),
+                        _lerp(plan.prepare_ankle[1], plan.end_ankle[1], f), p.strike_height,
+                        plan.foot_yaw)
+                if not self._contact_done and self._touches(plan, foot):
+                    contact = True
+                    self._contact_done = True
+            else:
+                move = _smooth(u / 0.7)
+                if u < 0.3:
+                    z = _lerp(p.strike_height, p.lift_height, _smooth(u / 0.3))
+                else:
+                    z = p.lift_height * (1.0 - _smooth((u - 0.7) / 0.3))
+                foot = (_lerp(plan.end_ankle[0], stand_k[0], move),
+                        _lerp(plan.end_ankle[1], stand_k[1], move), z,
+                        plan.foot_yaw * (1.0 - move))
+        weight = 0.5 + (0.5 if standing == nao.LEFT else -0.5) * lean
+        joints, reachable = self._solve(com, height, roll, foot, kicking, weight)
+        return self._frame(joints, com, contact, False, reachable)
+
+    def _touches(self, plan: KickPlan, foot: tuple[float, float, float, float]) -> bool:
+        """Whether the contact point has reached the ball's surface."""
+        p = self.params
+        if plan.kind == "front":
+            contact = (p.foot_contact_front, 0.0)
+        else:
+            sign = 1.0 if plan.kicking_side == nao.LEFT else -1.0
+            contact = (0.04, -sign * p.foot_contact_side)
+        c, s = math.cos(foot[3]), math.sin(foot[3])
+        cx = foot[0] + c * contact[0] - s * contact[1]
+        cy = foot[1] + s * contact[0] + c * contact[1]
+        ux, uy = math.cos(plan.direction), math.sin(plan.direction)
+        along = (cx - plan.ball[0]) * ux + (cy - plan.ball[1]) * uy
+        return along >= -p.ball_radius
+
+    def _solve(self, com: tuple[float, float], height: float, roll: float,
+               foot: tuple[float, float, float, float], kicking: int,
+               left_weight: float) -> tuple[list[float], bool]:
+        body = kin.rpy_tuple(roll, 0.0, 0.0)
+        cl = kin.center_of_mass_list(self._joints)
+        torso = (com[0] - (body[0] * cl[0] + body[1] * cl[1] + body[2] * cl[2]),
+                 com[1] - (body[3] * cl[0] + body[4] * cl[1] + body[5] * cl[2]),
+                 height - (body[6] * cl[0] + body[7] * cl[1] + body[8] * cl[2]))
+        targets = []
+        for side in (nao.LEFT, nao.RIGHT):
+            if side == kicking:
+                x, y, z, yaw = foot
+            else:
+                x, y = self.stand_feet[side]
+                z = yaw = 0.0
+            rot_w = kin.rpy_tuple(0.0, 0.0, yaw)
+            d = (x - torso[0], y - torso[1], z + nao.FOOT_HEIGHT - torso[2])
+            targets.append((kin._mtm(body, rot_w), kin._mtv(body, d)))
+        ql, qr, reachable = kin.legs_inverse_tuples(targets[0], targets[1], left_weight)
+        joints = list(self.stand_joints.tolist())
+        joints[nao.L_LEG:nao.L_LEG + 6] = ql
+        joints[nao.R_LEG:nao.R_LEG + 6] = qr
+        joints[nao.R_LEG] = joints[nao.L_LEG]
+        for i, (value, low, high) in enumerate(zip(joints, _JOINT_MIN, _JOINT_MAX)):
+            joints[i] = low if value < low else high if value > high else value
+        self._joints = joints
+        return joints, reachable
+
+    def _frame(self, joints: list[float], com: tuple[float, float], contact: bool, done: bool,
+               reachable: bool = True) -> KickFrame:
+        stiffness = np.full(nao.NUM_JOINTS, self.walking.arm_joint_hardness)
+        stiffness[nao.L_LEG:nao.L_LEG + 6] = self.params.leg_joint_hardness
+        stiffness[nao.R_LEG:nao.R_LEG + 6] = self.params.leg_joint_hardness
+        stiffness[nao.HEAD_YAW] = stiffness[nao.HEAD_PITCH] = 0.8
+        return KickFrame(np.array(joints), stiffness, self.phase, done, contact, self.plan,
+                         reachable, com)

@@ -1,0 +1,214 @@
+"""DortmundWalkProvider: the motion engine as a motion-cycle module of the robot stack.
+
+A drop-in replacement for ``SimpleWalkProvider`` (same REQUIRES core, same PROVIDES
+``WalkOutput`` and ``Odometry``), plus ``MotionEngineState`` (joint targets and stiffness
+for the articulated robot, the after-preview pose for behaviour, the active motion).
+``DortmundWalkSensorProvider`` is the same module reading the robot's sensors from a
+``MotionSensorData`` representation (build it from a SensorFrame with
+:func:`motion_sensor_data`): FSRs and measured joint angles feed the ZMP/IP observer,
+the gyro the GyroTilt PID, both through an inertial filter the fall detection.
+
+* ``MotionRequest`` ``walk_speed`` / ``walk_to`` / ``stand`` drive the walking engine
+  (mm and mm/s converted to m); ``walk_to`` takes a new target when the request object
+  changes, as SimpleWalkProvider does;
+* ``kick``: the robot stops, then kicks once towards ``KickRequest.direction_robot_rad``
+  from the ball of ``BallModel`` (re-armed when the kind changes); ``WalkOutput.kick`` is
+  set on the tick the foot reaches the ball, with the requested ball speed (the kinematic
+  world applies it there). The strike speed of the foot is the requested ball speed
+  divided by ``ball_speed_per_foot_speed``;
+* ``FallDownState.fallen`` (the hardware's flag) stops all motion until it clears;
+* ``WalkOutput.torso_delta_robot``: the planned body motion of the tick (the planned
+  CoM's ground point and body yaw) in mm / rad; ``standing``: stable to stop.
+
+Parameters (block ``DortmundWalkProvider``): the four engine parameter files (empty: the
+package's ``params/``) and strict overrides for the walking, controller and kick files.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+from msgspec import Struct
+
+from match_runtime.messages import KickRequest, Pose2D
+from robot_agent.framework import Inputs, Module, ModuleContext
+from robot_agent.motion_engine import parameters as mp
+from robot_agent.motion_engine import poses
+from robot_agent.motion_engine.kick_engine import KickEngine
+from robot_agent.motion_engine.motion_selector import MotionCommand, MotionFrame, MotionSelector
+from robot_agent.motion_engine.special_actions import SpecialActionPlayer, load_special_actions
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine.walking_engine import (
+    NO_SENSORS,
+    SensorAdapter,
+    WalkingEngine,
+    WalkSensors,
+)
+from robot_agent.motion_engine.zmp_controller import ZmpIpController
+from robot_agent.representations import (
+    ZERO_POSE,
+    BallModel,
+    FallDownState,
+    MotionRequest,
+    Odometry,
+    Representation,
+    Speed2D,
+    WalkOutput,
+)
+
+MM = 1000.0
+
+
+class MotionEngineState(Representation):
+    """What the motion engine does this tick, beyond the kinematic body's WalkOutput."""
+
+    motion: str = "walk"  # walk, kick, special, transition, fallen
+    joints_rad: tuple[float, ...] = ()  # 26, nao_model.JOINT_NAMES order ((): none yet)
+    stiffness: tuple[float, ...] = ()  # 26, 0 .. 1
+    joint_targets_rad: tuple[float, ...] = ()  # 24, SENSOR_JOINT_NAMES order: for
+    # MotionOutput.joint_targets_rad (HeadYaw/HeadPitch are the engine's, i.e. 0)
+    after_preview_robot: Pose2D = ZERO_POSE  # mm, rad: where a new request takes effect
+    special_action: str = ""
+    fallen: bool = False
+
+
+class MotionSensorData(Representation):
+    """The robot's sensors as the motion cycle reads them (SensorFrame units)."""
+
+    joint_angles_rad: tuple[float, ...] = ()  # SENSOR_JOINT_NAMES order; (): none
+    accelerometer_mps2: tuple[float, float, float] | None = None  # torso frame, +g up
+    gyro_radps: tuple[float, float, float] | None = None  # torso frame
+    fsr_left_kg: tuple[float, ...] = ()  # front-left, front-right, rear-left, rear-right
+    fsr_right_kg: tuple[float, ...] = ()
+
+
+def motion_sensor_data(frame: Any) -> MotionSensorData:
+    """MotionSensorData from a ``match_runtime.messages.SensorFrame``."""
+    def vec(v: Any) -> tuple[float, float, float] | None:
+        return None if v is None else (float(v.x), float(v.y), float(v.z))
+
+    return MotionSensorData(joint_angles_rad=tuple(frame.joint_angles_rad),
+                            accelerometer_mps2=vec(frame.accelerometer_mps2),
+                            gyro_radps=vec(frame.gyro_radps),
+                            fsr_left_kg=tuple(frame.fsr_left_kg),
+                            fsr_right_kg=tuple(frame.fsr_right_kg))
+
+
+class DortmundWalkParameters(Struct, frozen=True, forbid_unknown_fields=True):
+    walking_file: str = ""  # "" : robot_agent/motion_engine/params/walking.json
+    controller_file: str = ""  # "" : params/zmp_ip_controller.json
+    kick_file: str = ""  # "" : params/kick.json
+    special_actions_file: str = ""  # "" : params/special_actions.json
+    walking: dict[str, Any] = msgspec.field(default_factory=dict)  # overrides, strict
+    controller: dict[str, Any] = msgspec.field(default_factory=dict)
+    kick: dict[str, Any] = msgspec.field(default_factory=dict)
+    ball_speed_per_foot_speed: float = 1.6  # requested ball speed / strike speed
+    auto_stand_up: bool = True
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.ball_speed_per_foot_speed <= 3.0:
+            raise ValueError("ball_speed_per_foot_speed must be in [0.5, 3]")
+
+
+def build_selector(p: DortmundWalkParameters, source: str = "DortmundWalkProvider"
+                   ) -> MotionSelector:
+    """The engines from the parameter files (validated; errors name file and key)."""
+    walking = mp.load(mp.WalkingParams, p.walking_file or mp.WALKING_FILE, p.walking,
+                      f"{source}.walking")
+    controller_file = p.controller_file or mp.CONTROLLER_FILE
+    controller_params = mp.load(mp.ZmpControllerParams, controller_file, p.controller,
+                                f"{source}.controller")
+    controller = ZmpIpController(controller_params, source=str(controller_file))
+    engine = WalkingEngine(walking, controller)
+    kick_params = mp.load(mp.KickParams, p.kick_file or mp.KICK_FILE, p.kick,
+                          f"{source}.kick")
+    feet = tuple(poses.relative(engine.pose, f)[:2] for f in engine.pattern.feet)
+    kick = KickEngine(walking, engine.stand_joints(), feet, engine.zh,  # type: ignore[arg-type]
+                      kick_params, engine.dt)
+    special = SpecialActionPlayer(load_special_actions(p.special_actions_file
+                                                       or mp.SPECIAL_ACTIONS_FILE), engine.dt)
+    return MotionSelector(engine, kick, special, auto_stand_up=p.auto_stand_up)
+
+
+class DortmundWalkProvider(Module):
+    REQUIRES = (MotionRequest, FallDownState, BallModel)
+    PROVIDES = (WalkOutput, Odometry, MotionEngineState)
+    Parameters = DortmundWalkParameters
+    DEBUG_OUTPUTS = ("frame",)
+
+    def __init__(self, params: DortmundWalkParameters, context: ModuleContext) -> None:
+        super().__init__(params, context)
+        self.selector = build_selector(params)
+        self._request: MotionRequest | None = None
+        self._command = MotionCommand()
+
+    def provide(self, inputs: Inputs) -> tuple[WalkOutput, Odometry, MotionEngineState]:
+        request = inputs[MotionRequest]
+        if request is not self._request:
+            self._request = request
+            self._command = self._to_command(request)
+        ball_model = inputs[BallModel]
+        ball = None
+        if ball_model.known:
+            bx, by = ball_model.position_robot_mm
+            ball = (bx / MM, by / MM)
+        frame = self.selector.tick(self._command, self._sensors(inputs), ball=ball,
+                                   fallen=inputs[FallDownState].fallen)
+        if self.debug_requested("frame"):
+            self.debug("frame", frame)
+        return self._outputs(frame)
+
+    def _sensors(self, inputs: Inputs) -> WalkSensors:
+        return NO_SENSORS
+
+    def _to_command(self, request: MotionRequest) -> MotionCommand:
+        if request.kind == "walk_speed":
+            s = request.speed_robot
+            return MotionCommand("walk_speed", speed=(s.x_mmps / MM, s.y_mmps / MM,
+                                                      s.theta_radps))
+        if request.kind == "walk_to":
+            t = request.target_robot
+            return MotionCommand("walk_to", target=(t.x_mm / MM, t.y_mm / MM, t.theta_rad))
+        if request.kind == "kick" and request.kick is not None:
+            strike = max(request.kick.speed_mmps, 0.0) / MM / self.params.ball_speed_per_foot_speed
+            return MotionCommand("kick", kick_direction=request.kick.direction_robot_rad,
+                                 kick_speed=strike if strike > 0.0 else None)
+        return MotionCommand("stand")
+
+    def _outputs(self, frame: MotionFrame) -> tuple[WalkOutput, Odometry, MotionEngineState]:
+        dx, dy, dtheta = frame.torso_delta
+        vx, vy, vr = frame.speed
+        kick = None
+        if frame.kick is not None and self._request is not None \
+                and self._request.kick is not None:
+            kick = KickRequest(frame.kick.direction, self._request.kick.speed_mmps)
+        walk = WalkOutput(torso_delta_robot=Pose2D(dx * MM, dy * MM, dtheta),
+                          speed_robot=Speed2D(vx * MM, vy * MM, vr), kick=kick,
+                          standing=frame.standing)
+        ox, oy, otheta = frame.odometry
+        ax, ay, atheta = frame.after_preview
+        joints = frame.joints.tolist()
+        state = MotionEngineState(motion=frame.motion, joints_rad=tuple(joints),
+                                  stiffness=tuple(frame.stiffness.tolist()),
+                                  joint_targets_rad=tuple(nao.to_names(joints,
+                                                                       nao.SENSOR_JOINT_NAMES)),
+                                  after_preview_robot=Pose2D(ax * MM, ay * MM, atheta),
+                                  special_action=frame.special, fallen=frame.fallen)
+        return walk, Odometry(pose_odometry=Pose2D(ox * MM, oy * MM, otheta)), state
+
+
+class DortmundWalkSensorProvider(DortmundWalkProvider):
+    """DortmundWalkProvider reading the robot's sensors (``MotionSensorData``)."""
+
+    REQUIRES = (*DortmundWalkProvider.REQUIRES, MotionSensorData)
+
+    def __init__(self, params: DortmundWalkParameters, context: ModuleContext) -> None:
+        super().__init__(params, context)
+        self.adapter = SensorAdapter(self.selector.walking.dt)
+
+    def _sensors(self, inputs: Inputs) -> WalkSensors:
+        data = inputs[MotionSensorData]
+        return self.adapter(data.joint_angles_rad or None, nao.SENSOR_JOINT_NAMES,
+                            data.accelerometer_mps2, data.gyro_radps,
+                            data.fsr_left_kg or None, data.fsr_right_kg or None)

@@ -1,0 +1,225 @@
+"""Special actions (report 2.3): key frames played as synchronous joint interpolation.
+
+A special action is a list of key frames, each a posture (joint angles) with the time to
+reach it from the posture before: all joints move linearly and arrive together (a
+synchronous point-to-point motion in joint space). The first frame starts from wherever
+the joints are when the action starts. Optional ``exit`` frames are played when a held
+action (``hold``: its last posture is kept while it is requested) is left.
+
+File ``params/special_actions.json``: an object of actions by name::
+
+    {"sit": {"hold": true,
+             "frames": [{"duration": 1.2, "stiffness": 0.8,
+                         "jointsDeg": {"LHipPitch": -48, "LKneePitch": 120, ...}}],
+             "exit": [...]}}
+
+Angles are in degrees (``jointsDeg``); a frame lists the joints it moves, the others keep
+the previous frame's target. HipYawPitch is one motor: frames name ``LHipYawPitch`` and
+``RHipYawPitch`` follows it (naming ``RHipYawPitch`` is an error). Validation (a
+:class:`MotionParameterError` naming the file, action, frame and joint): known joint
+names, every angle inside its joint limits, durations in (0, 10] s, stiffness in [0, 1],
+and the actions ``stand``, ``sit``, ``stand_up_front``, ``stand_up_back``, ``goalie_block``
+present.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine.parameters import (
+    SPECIAL_ACTIONS_FILE,
+    MotionParameterError,
+    read_json,
+)
+
+REQUIRED = ("stand", "sit", "stand_up_front", "stand_up_back", "goalie_block")
+_FRAME_KEYS = {"duration", "stiffness", "jointsDeg"}
+_ACTION_KEYS = {"hold", "frames", "exit"}
+
+
+@dataclass(frozen=True)
+class KeyFrame:
+    duration: float  # s, to reach this posture from the previous one
+    joints: np.ndarray  # 26 target angles (rad); NaN: keep the previous target
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class SpecialAction:
+    name: str
+    frames: tuple[KeyFrame, ...]
+    hold: bool = False
+    exit: tuple[KeyFrame, ...] = ()
+
+    @property
+    def duration(self) -> float:
+        return sum(f.duration for f in self.frames)
+
+
+def _frame(data: Any, where: str) -> KeyFrame:
+    if not isinstance(data, dict):
+        raise MotionParameterError(f"{where}: a key frame must be an object")
+    unknown = set(data) - _FRAME_KEYS
+    if unknown:
+        raise MotionParameterError(f"{where}: unknown key `{sorted(unknown)[0]}` "
+                                   f"(allowed: duration, stiffness, jointsDeg)")
+    for key in _FRAME_KEYS:
+        if key not in data:
+            raise MotionParameterError(f"{where}: missing key `{key}`")
+    duration, stiffness, joints = data["duration"], data["stiffness"], data["jointsDeg"]
+    if not isinstance(duration, (int, float)) or isinstance(duration, bool) \
+            or not 0.0 < duration <= 10.0:
+        raise MotionParameterError(f"{where}: `duration` must be a number in (0, 10] s")
+    if not isinstance(stiffness, (int, float)) or isinstance(stiffness, bool) \
+            or not 0.0 <= stiffness <= 1.0:
+        raise MotionParameterError(f"{where}: `stiffness` must be a number in [0, 1]")
+    if not isinstance(joints, dict) or not joints:
+        raise MotionParameterError(f"{where}: `jointsDeg` must be a non-empty object")
+    angles = np.full(nao.NUM_JOINTS, math.nan)
+    for name, value in joints.items():
+        if name == "RHipYawPitch":
+            raise MotionParameterError(f"{where}: `RHipYawPitch` is driven by LHipYawPitch "
+                                       f"(one motor); set LHipYawPitch only")
+        if name not in nao.JOINT_INDEX:
+            raise MotionParameterError(f"{where}: unknown joint `{name}`")
+        if not isinstance(value, (int, float)) or isinstance(value, bool) \
+                or not math.isfinite(value):
+            raise MotionParameterError(f"{where}: joint `{name}` must be a finite number")
+        index = nao.JOINT_INDEX[name]
+        rad = math.radians(value)
+        low, high = nao.JOINT_MIN[index], nao.JOINT_MAX[index]
+        if not low - 1e-9 <= rad <= high + 1e-9:
+            raise MotionParameterError(
+                f"{where}: joint `{name}` {value} deg is outside its limits "
+                f"[{math.degrees(low):.2f}, {math.degrees(high):.2f}] deg")
+        angles[index] = min(max(rad, low), high)
+    if not math.isnan(angles[nao.L_LEG]):
+        angles[nao.R_LEG] = angles[nao.L_LEG]
+    return KeyFrame(float(duration), angles, float(stiffness))
+
+
+def parse_special_actions(data: Any, source: str) -> dict[str, SpecialAction]:
+    if not isinstance(data, dict):
+        raise MotionParameterError(f"{source}: expected an object of special actions")
+    actions = {}
+    for name, body in data.items():
+        where = f"{source}: special action `{name}`"
+        if not isinstance(body, dict):
+            raise MotionParameterError(f"{where}: must be an object")
+        unknown = set(body) - _ACTION_KEYS
+        if unknown:
+            raise MotionParameterError(f"{where}: unknown key `{sorted(unknown)[0]}` "
+                                       f"(allowed: hold, frames, exit)")
+        if "frames" not in body:
+            raise MotionParameterError(f"{where}: missing key `frames`")
+        hold = body.get("hold", False)
+        if not isinstance(hold, bool):
+            raise MotionParameterError(f"{where}: `hold` must be true or false")
+        lists = {}
+        for key in ("frames", "exit"):
+            frames = body.get(key, [])
+            if not isinstance(frames, list) or (key == "frames" and not frames):
+                raise MotionParameterError(f"{where}: `{key}` must be a "
+                                           f"{'non-empty ' if key == 'frames' else ''}list")
+            lists[key] = tuple(_frame(f, f"{where}, {key} {i}") for i, f in enumerate(frames))
+        if lists["exit"] and not hold:
+            raise MotionParameterError(f"{where}: `exit` frames need `hold`: true")
+        actions[name] = SpecialAction(name, lists["frames"], hold, lists["exit"])
+    missing = [name for name in REQUIRED if name not in actions]
+    if missing:
+        raise MotionParameterError(f"{source}: missing special action `{missing[0]}`")
+    return actions
+
+
+def load_special_actions(path: Path | str = SPECIAL_ACTIONS_FILE) -> dict[str, SpecialAction]:
+    return parse_special_actions(read_json(path), str(path))
+
+
+@dataclass(frozen=True)
+class SpecialFrame:
+    joints: np.ndarray
+    stiffness: np.ndarray
+    name: str
+    done: bool  # the frames are played (a held action keeps its last posture)
+    exiting: bool
+
+
+class SpecialActionPlayer:
+    """Plays special actions; one ``tick`` per 10 ms."""
+
+    def __init__(self, actions: dict[str, SpecialAction] | None = None,
+                 dt: float = 0.01) -> None:
+        self.actions = actions if actions is not None else load_special_actions()
+        self.dt = dt
+        self.name: str | None = None
+        self._frames: tuple[KeyFrame, ...] = ()
+        self._index = 0
+        self._tick = 0
+        self._from = np.zeros(nao.NUM_JOINTS)
+        self._target = np.zeros(nao.NUM_JOINTS)
+        self._stiffness = 0.0
+        self.exiting = False
+
+    def start(self, name: str, current: np.ndarray) -> None:
+        """Play action ``name`` from the joint angles ``current``."""
+        if name not in self.actions:
+            raise KeyError(f"no special action {name!r}; known: {', '.join(sorted(self.actions))}")
+        self.name = name
+        self.exiting = False
+        self._begin(self.actions[name].frames, current)
+
+    def leave(self) -> bool:
+        """Leave a held action: plays its exit frames; False if it has none."""
+        action = self.actions.get(self.name or "")
+        if action is None or not action.exit or self.exiting:
+            return False
+        self.exiting = True
+        self._begin(action.exit, self._target.copy())
+        return True
+
+    def _begin(self, frames: tuple[KeyFrame, ...], current: np.ndarray) -> None:
+        self._frames = frames
+        self._index = 0
+        self._tick = 0
+        self._from = np.array(current, dtype=float)
+        self._target = self._resolve(frames[0], self._from)
+        self._stiffness = frames[0].stiffness
+
+    @staticmethod
+    def _resolve(frame: KeyFrame, previous: np.ndarray) -> np.ndarray:
+        return np.where(np.isnan(frame.joints), previous, frame.joints)
+
+    @property
+    def done(self) -> bool:
+        return self._index >= len(self._frames)
+
+    def tick(self) -> SpecialFrame:
+        if self.name is None:
+            raise RuntimeError("no special action started")
+        if self.done:
+            return self._out(self._target, True)
+        frame = self._frames[self._index]
+        ticks = max(1, round(frame.duration / self.dt))
+        self._tick += 1
+        u = min(1.0, self._tick / ticks)
+        joints = self._from + (self._target - self._from) * u
+        if self._tick >= ticks:
+            self._index += 1
+            self._tick = 0
+            if self._index < len(self._frames):
+                self._from = self._target
+                self._target = self._resolve(self._frames[self._index], self._from)
+                self._stiffness = self._frames[self._index].stiffness
+        return self._out(joints, self.done)
+
+    def _out(self, joints: np.ndarray, done: bool) -> SpecialFrame:
+        out = np.clip(joints, nao.JOINT_MIN, nao.JOINT_MAX)
+        out[nao.R_LEG] = out[nao.L_LEG]
+        return SpecialFrame(out, np.full(nao.NUM_JOINTS, self._stiffness), self.name or "",
+                            done, self.exiting)

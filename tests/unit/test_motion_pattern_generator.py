@@ -1,0 +1,200 @@
+"""Pattern generator: speed limits and filters, footsteps that never collide, stopping
+within one step, walk targets, the after-preview pose, and the frame reset."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine import parameters as mp
+from robot_agent.motion_engine import poses
+from robot_agent.motion_engine.pattern_generator import (
+    DOUBLE,
+    SINGLE,
+    STAND,
+    PatternGenerator,
+    SpeedFilter,
+    WalkRequest,
+    clip_speed,
+)
+
+PARAMS = mp.load_walking()
+PREVIEW = 100
+DT = 0.01
+
+
+@pytest.mark.parametrize("asked, expected", [
+    ((1.0, 0.0, 0.0), (PARAMS.max_speed_x_forward, 0.0, 0.0)),
+    ((-1.0, 0.0, 0.0), (-PARAMS.max_speed_x_back, 0.0, 0.0)),
+    ((0.0, 1.0, 0.0), (0.0, PARAMS.max_speed_y_left, 0.0)),
+    ((0.0, -1.0, 0.0), (0.0, -PARAMS.max_speed_y_right, 0.0)),
+    ((0.0, 0.0, -9.0), (0.0, 0.0, -PARAMS.max_speed_r)),
+    ((1.0, 0.05, 0.0), (PARAMS.max_speed_x_forward_omni, 0.05, 0.0)),  # omni forward limit
+    ((1.0, 0.0, 0.3), (PARAMS.max_speed_x_forward_omni, 0.0, 0.3)),
+    ((0.1, -0.05, 0.2), (0.1, -0.05, 0.2)),
+])
+def test_speed_limits_per_direction(asked, expected):
+    assert clip_speed(PARAMS, asked) == pytest.approx(expected)
+
+
+def test_acceleration_is_limited_then_applied_after_acc_delay():
+    p = mp.replace(PARAMS, walk_request_filter_len=1, speed_apply_delay=0, max_acc_x=0.5,
+                   acc_delay_x=30)
+    f = SpeedFilter(p, DT)
+    speeds = [f.update((0.3, 0.0, 0.0))[0] for _ in range(40)]
+    assert np.diff(speeds[:29]) == pytest.approx(0.5 * DT)  # at most max_acc
+    assert speeds[29] == pytest.approx(0.3)  # accDelayX frames elapsed: the request applies
+    g = SpeedFilter(mp.replace(p, acc_delay_x=1000), DT)
+    speeds = [g.update((0.3, 0.0, 0.0))[0] for _ in range(80)]
+    assert speeds[59] == pytest.approx(0.3) and speeds[58] < 0.3  # a ramp of 0.6 s
+
+
+def test_request_filter_averages_the_last_requests():
+    p = mp.replace(PARAMS, walk_request_filter_len=4, speed_apply_delay=0, max_acc_y=100.0)
+    f = SpeedFilter(p, DT)
+    out = [f.update(request)[1] for request in ((0, 0.1, 0), (0, 0.1, 0), (0, 0.0, 0),
+                                                (0, 0.1, 0), (0, 0.1, 0))]
+    assert out == pytest.approx([0.1, 0.1, 0.2 / 3, 0.075, 0.075])
+
+
+def test_speed_apply_delay_ignores_changes_for_a_while():
+    p = mp.replace(PARAMS, walk_request_filter_len=1, speed_apply_delay=5, max_acc_r=100.0)
+    f = SpeedFilter(p, DT)
+    f.update((0.0, 0.0, 0.5))
+    held = [f.update((0.0, 0.0, -0.5))[2] for _ in range(6)]
+    assert held[:5] == pytest.approx([0.5] * 5) and held[5] == pytest.approx(-0.5)
+
+
+def _walk(request: WalkRequest, ticks: int, params=PARAMS):
+    g = PatternGenerator(params, PREVIEW, DT)
+    g.set_request(request)
+    samples = []
+    for _ in range(ticks):
+        samples.append(g.tick())
+        assert len(g.queued()) >= PREVIEW  # the preview is always planned
+    return g, samples
+
+
+def _steps(samples):
+    """(support side, support pose, swing end) of every planned single support."""
+    seen, out = set(), []
+    for s in samples:
+        if s.phase == SINGLE and s.step not in seen:
+            seen.add(s.step)
+            support = s.left if s.support == nao.LEFT else s.right
+            out.append((s.support, support, s.swing_end))
+    return out
+
+
+@pytest.mark.parametrize("speed", [(0.3, 0, 0), (0, 0.15, 0), (0, -0.15, 0), (0, 0, 1.2),
+                                   (0, 0, -1.2), (0.2, 0.1, 0.8), (-0.15, -0.1, -0.5)])
+def test_footsteps_never_cross_collide_or_turn_inwards(speed):
+    _, samples = _walk(WalkRequest("speed", speed), 800)
+    steps = _steps(samples)
+    assert len(steps) > 20
+    w = PARAMS.foot_y_distance
+    for support, foot, end in steps:
+        x, y, th = poses.relative(foot, end)
+        if support == nao.RIGHT:  # the left foot swings: it stays left, toes never inwards
+            assert y >= w - 1e-9 and th >= -1e-9
+        else:
+            assert y <= -w + 1e-9 and th <= 1e-9
+        assert -PARAMS.max_speed_x_back * PARAMS.step_duration - 1e-9 <= x \
+            <= PARAMS.max_speed_x_forward * PARAMS.step_duration + 1e-9
+
+
+def test_phases_follow_the_step_timing():
+    _, samples = _walk(WalkRequest("speed", (0.2, 0.0, 0.0)), 600)
+    phases = [s.phase for s in samples]
+    runs, last, count = [], phases[0], 0
+    for phase in phases:
+        if phase == last:
+            count += 1
+        else:
+            runs.append((last, count))
+            last, count = phase, 1
+    walking = runs[2:-1]  # after the start
+    ss = {n for phase, n in walking if phase == SINGLE}
+    ds = {n for phase, n in walking if phase == DOUBLE}
+    assert ss == {PARAMS.single_support_ticks(DT)}
+    assert ds == {PARAMS.double_support_ticks(DT)}
+    step = PARAMS.single_support_ticks(DT) + PARAMS.double_support_ticks(DT)
+    assert step * 2 * DT == pytest.approx(PARAMS.step_duration)
+    assert runs[1] == (DOUBLE, round(PARAMS.starting_phase_length / DT))
+
+
+def test_the_first_swing_foot_leads_sideways_and_into_turns():
+    for speed, first_support in (((0, 0.1, 0), nao.RIGHT), ((0, -0.1, 0), nao.LEFT),
+                                 ((0, 0, 0.5), nao.RIGHT), ((0, 0, -0.5), nao.LEFT)):
+        _, samples = _walk(WalkRequest("speed", speed), 300)
+        assert _steps(samples)[0][0] == first_support
+
+
+def test_stop_within_one_step_and_the_after_preview_pose_is_where_it_stops():
+    g, samples = _walk(WalkRequest("speed", (0.3, 0.0, 0.4)), 400)
+    predicted = g.after_preview_pose()
+    planned = g.steps
+    g.set_request(WalkRequest("stand"))
+    after = [g.tick() for _ in range(PREVIEW + 200)]
+    assert g.steps - planned <= 1  # only the closing step
+    assert after[-1].phase == STAND and g.is_standing()
+    final = g.rest_pose()
+    assert final[:2] == pytest.approx(predicted[:2], abs=1e-9)
+    assert poses.wrap(final[2] - predicted[2]) == pytest.approx(0.0, abs=1e-9)
+    # The feet end side by side, parallel, at the foot distance.
+    left, right = g.feet
+    rel = poses.relative(right, left)
+    assert rel == pytest.approx((0.0, PARAMS.foot_y_distance, 0.0), abs=1e-9)
+
+
+def test_a_zero_speed_request_decelerates_then_stops():
+    g, _ = _walk(WalkRequest("speed", (0.3, 0.0, 0.0)), 300)
+    g.set_request(WalkRequest("speed", (0.0, 0.0, 0.0)))
+    for _ in range(PREVIEW + 300):
+        g.tick()
+    assert g.is_standing()
+
+
+@pytest.mark.parametrize("target", [(1.0, 0.0, 0.0), (0.4, -0.3, 1.0), (-0.3, 0.2, -2.5),
+                                    (0.0, 0.0, math.pi), (0.05, 0.0, 0.0)])
+def test_walk_to_a_target_stands_on_it(target):
+    g = PatternGenerator(PARAMS, PREVIEW, DT)
+    g.set_request(WalkRequest("target", target=target))
+    for _ in range(2000):
+        g.tick()
+        if g.is_standing() and g.steps:
+            break
+    assert g.is_standing()
+    rest = g.rest_pose()
+    assert math.hypot(rest[0] - target[0], rest[1] - target[1]) <= PARAMS.walk_to_tolerance_xy
+    assert abs(poses.wrap(rest[2] - target[2])) <= PARAMS.walk_to_tolerance_r
+
+
+def test_a_target_within_tolerance_does_not_start_a_walk():
+    g = PatternGenerator(PARAMS, PREVIEW, DT)
+    rest = g.rest_pose()
+    g.set_request(WalkRequest("target", target=(rest[0] + 0.005, rest[1], 0.01)))
+    assert not g.will_start()
+    for _ in range(300):
+        assert g.tick().phase == STAND
+
+
+def test_rebase_expresses_the_plan_in_the_new_frame():
+    a, _ = _walk(WalkRequest("speed", (0.2, 0.05, 0.3)), 250)
+    b, _ = _walk(WalkRequest("speed", (0.2, 0.05, 0.3)), 250)
+    transform = (0.5, -1.5, 2.0)
+    b.rebase(transform)
+    for _ in range(200):
+        sa, sb = a.tick(), b.tick()
+        for pa, pb in ((sa.left, sb.left), (sa.right, sb.right)):
+            expected = poses.compose(transform, pa)
+            assert pb[:2] == pytest.approx(expected[:2], abs=1e-9)
+            assert poses.wrap(pb[2] - expected[2]) == pytest.approx(0.0, abs=1e-9)
+        expected_zmp = poses.compose(transform, (*sa.zmp, 0.0))[:2]
+        assert sb.zmp == pytest.approx(expected_zmp, abs=1e-9)
+        assert b.preview_zmp()[0] == pytest.approx(expected_zmp, abs=1e-9)
+        assert b.preview_zmp()[-1] == pytest.approx(
+            poses.compose(transform, (*a.preview_zmp()[-1], 0.0))[:2], abs=1e-9)

@@ -1,0 +1,169 @@
+"""Motion selection: walk, kick, special actions and standing, with handovers only when
+the walking engine is stable to stop; falls stop everything and lead to a stand-up."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine.motion_selector import (
+    FALLEN,
+    KICK,
+    SPECIAL,
+    TRANSITION,
+    WALK,
+    MotionCommand,
+    MotionSelector,
+)
+from robot_agent.motion_engine.walking_engine import WalkSensors
+
+WALK_CMD = MotionCommand("walk_speed", speed=(0.3, 0.0, 0.0))
+
+
+def _run(selector, command, ticks, **kwargs):
+    return [selector.tick(command, **kwargs) for _ in range(ticks)]
+
+
+def _motions(frames):
+    out = []
+    for f in frames:
+        if not out or out[-1] != f.motion:
+            out.append(f.motion)
+    return out
+
+
+@pytest.fixture(scope="module")
+def selector_factory():
+    base = MotionSelector()
+
+    def make():
+        return MotionSelector(kick=base.kick, special=base.special)
+    return make
+
+
+def test_a_kick_starts_only_once_the_walk_is_stable_to_stop(selector_factory):
+    s = selector_factory()
+    _run(s, WALK_CMD, 300)
+    kick = MotionCommand("kick", kick_target=(3.0, 0.05))
+    frames = _run(s, kick, 700, ball=(0.15, 0.05))
+    start = next(i for i, f in enumerate(frames) if f.motion == KICK)
+    assert frames[start - 1].motion == WALK and frames[start - 1].standing
+    assert not any(f.standing for f in frames[:start - 1][:50])  # it had to stop first
+    assert _motions(frames) == [WALK, KICK, WALK]
+    events = [f.kick for f in frames if f.kick is not None]
+    assert len(events) == 1  # kicks once per request
+    assert events[0].direction == pytest.approx(np.arctan2(0.0, 2.85), abs=0.02)
+    assert all(f.torso_delta == (0.0, 0.0, 0.0) for f in frames if f.motion == KICK)
+
+
+def test_a_kick_re_arms_when_the_request_kind_changes(selector_factory):
+    s = selector_factory()
+    kick = MotionCommand("kick", kick_direction=0.0)
+    first = _run(s, kick, 400, ball=(0.15, 0.05))
+    _run(s, MotionCommand("stand"), 5)
+    second = _run(s, kick, 400, ball=(0.15, 0.05))
+    assert sum(f.kick is not None for f in first) == 1
+    assert sum(f.kick is not None for f in second) == 1
+
+
+def test_kick_direction_without_a_target_aims_from_the_ball(selector_factory):
+    s = selector_factory()
+    frames = _run(s, MotionCommand("kick", kick_direction=-0.3), 400, ball=(0.15, -0.05))
+    event = next(f.kick for f in frames if f.kick is not None)
+    assert event.direction == pytest.approx(-0.3, abs=1e-6)
+
+
+def test_a_special_action_waits_for_the_walk_to_stop_and_hands_back_through_a_transition(
+        selector_factory):
+    s = selector_factory()
+    _run(s, WALK_CMD, 300)
+    sit = MotionCommand("special_action", special="sit")
+    frames = _run(s, sit, 800)
+    start = next(i for i, f in enumerate(frames) if f.motion == SPECIAL)
+    assert frames[start - 1].standing
+    assert frames[-1].motion == SPECIAL  # held while requested
+    held = frames[-1].joints
+    assert frames[-1].joints == pytest.approx(frames[-50].joints)
+    back = _run(s, WALK_CMD, 500)
+    assert _motions(back) == [SPECIAL, TRANSITION, WALK]  # exit frames, then the handover
+    first_walk = next(i for i, f in enumerate(back) if f.motion == WALK)
+    assert back[first_walk - 1].joints == pytest.approx(s.walking.stand_joints(), abs=1e-9)
+    assert not np.allclose(held, back[first_walk - 1].joints)
+    assert any(abs(f.torso_delta[0]) > 0.0 for f in back[first_walk:])  # walking again
+
+
+def test_a_non_held_action_plays_once_per_request(selector_factory):
+    s = selector_factory()
+    stand = MotionCommand("special_action", special="stand")
+    frames = _run(s, stand, 600)
+    assert _motions(frames) == [WALK, SPECIAL, TRANSITION, WALK]
+
+
+def test_only_the_walk_moves_the_robot_and_the_odometry_continues(selector_factory):
+    s = selector_factory()
+    frames = _run(s, WALK_CMD, 400)
+    frames += _run(s, MotionCommand("special_action", special="sit"), 600)
+    frames += _run(s, WALK_CMD, 600)
+    pose = (0.0, 0.0, 0.0)
+    from robot_agent.motion_engine import poses
+    for f in frames:
+        if f.motion != WALK:
+            assert f.torso_delta == (0.0, 0.0, 0.0)
+        pose = poses.compose(pose, f.torso_delta)
+    assert frames[-1].odometry[:2] == pytest.approx(pose[:2], abs=1e-9)
+    assert frames[-1].odometry[0] > 1.0
+
+
+@pytest.mark.parametrize("tilt, action", [(1.4, "stand_up_front"), (-1.4, "stand_up_back")])
+def test_a_fall_stops_motion_and_the_robot_stands_up_front_or_back(selector_factory, tilt,
+                                                                   action):
+    s = selector_factory()
+    _run(s, WALK_CMD, 200)
+    lying = WalkSensors(body_angles=(0.0, tilt))
+    frames = _run(s, WALK_CMD, 20, sensors=lying)
+    assert frames[0].fallen and frames[0].motion == FALLEN
+    assert all(np.all(f.stiffness == 0.0) for f in frames)
+    assert all(f.torso_delta == (0.0, 0.0, 0.0) for f in frames)
+    frames = _run(s, WALK_CMD, 80, sensors=lying)
+    standing_up = [f for f in frames if f.motion == SPECIAL]
+    assert standing_up and standing_up[0].special == action
+    upright = WalkSensors(body_angles=(0.0, 0.0))
+    frames = _run(s, WALK_CMD, 700, sensors=upright)
+    assert _motions(frames)[-2:] == [TRANSITION, WALK]
+
+
+def test_a_stand_up_can_be_requested_while_lying(selector_factory):
+    s = selector_factory()
+    s.auto_stand_up = False
+    lying = WalkSensors(body_angles=(0.0, 1.5))
+    frames = _run(s, MotionCommand("stand"), 200, sensors=lying)
+    assert _motions(frames) == [FALLEN]
+    frames = _run(s, MotionCommand("special_action", special="stand_up_back"), 5, sensors=lying)
+    assert frames[0].motion == SPECIAL and frames[0].special == "stand_up_back"
+
+
+def test_the_hardware_fall_flag_holds_until_it_clears(selector_factory):
+    s = selector_factory()
+    _run(s, WALK_CMD, 200)
+    frames = _run(s, WALK_CMD, 150, fallen=True)
+    assert _motions(frames) == [FALLEN]
+    frames = _run(s, WALK_CMD, 300)
+    assert _motions(frames) == [TRANSITION, WALK]
+
+
+def test_joint_angles_are_within_limits_in_every_motion(selector_factory):
+    s = selector_factory()
+    frames = _run(s, WALK_CMD, 200)
+    frames += _run(s, MotionCommand("kick", kick_target=(3.0, 0.0)), 500, ball=(0.15, 0.05))
+    frames += _run(s, MotionCommand("special_action", special="goalie_block"), 400)
+    frames += _run(s, MotionCommand("stand"), 300)
+    assert {f.motion for f in frames} >= {WALK, KICK, SPECIAL, TRANSITION}
+    for f in frames:
+        assert np.all(f.joints >= nao.JOINT_MIN - 1e-12) and np.all(f.joints <= nao.JOINT_MAX + 1e-12)
+        assert f.joints[nao.L_LEG] == f.joints[nao.R_LEG]
+
+
+def test_unknown_command_kinds_are_rejected():
+    with pytest.raises(ValueError, match="kind must be one of"):
+        MotionCommand("dance")

@@ -1,0 +1,122 @@
+"""Special actions: key frames with transition times as synchronous joint interpolation;
+the file's actions inside the joint limits; strict validation."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine import parameters as mp
+from robot_agent.motion_engine.special_actions import (
+    REQUIRED,
+    SpecialActionPlayer,
+    load_special_actions,
+    parse_special_actions,
+)
+
+ACTIONS = load_special_actions()
+
+
+def test_the_file_has_every_required_action_inside_the_joint_limits():
+    assert set(REQUIRED) <= set(ACTIONS)
+    for action in ACTIONS.values():
+        for frame in (*action.frames, *action.exit):
+            angles = frame.joints[~np.isnan(frame.joints)]
+            index = np.flatnonzero(~np.isnan(frame.joints))
+            assert np.all(angles >= nao.JOINT_MIN[index] - 1e-12)
+            assert np.all(angles <= nao.JOINT_MAX[index] + 1e-12)
+            assert frame.duration > 0.0 and 0.0 <= frame.stiffness <= 1.0
+
+
+@pytest.mark.parametrize("name", sorted(ACTIONS))
+def test_every_action_plays_within_the_limits(name):
+    player = SpecialActionPlayer(ACTIONS)
+    player.start(name, np.zeros(nao.NUM_JOINTS))
+    ticks = 0
+    while True:
+        frame = player.tick()
+        ticks += 1
+        assert np.all(frame.joints >= nao.JOINT_MIN) and np.all(frame.joints <= nao.JOINT_MAX)
+        assert frame.joints[nao.L_LEG] == frame.joints[nao.R_LEG]
+        if frame.done:
+            break
+    assert ticks == pytest.approx(ACTIONS[name].duration / 0.01, abs=len(ACTIONS[name].frames))
+
+
+def test_key_frames_are_synchronous_point_to_point_motions():
+    data = {name: {"frames": [{"duration": 1.0, "stiffness": 1.0,
+                               "jointsDeg": {"HeadYaw": 0.0}}]} for name in REQUIRED}
+    data["wave"] = {"frames": [
+        {"duration": 0.5, "stiffness": 0.7, "jointsDeg": {"LShoulderPitch": -60.0,
+                                                           "RKneePitch": 90.0}},
+        {"duration": 0.2, "stiffness": 0.9, "jointsDeg": {"LShoulderPitch": 30.0}}]}
+    actions = parse_special_actions(data, "test")
+    player = SpecialActionPlayer(actions)
+    start = np.zeros(nao.NUM_JOINTS)
+    player.start("wave", start)
+    frames = [player.tick() for _ in range(70)]
+    ls, rk = nao.JOINT_INDEX["LShoulderPitch"], nao.JOINT_INDEX["RKneePitch"]
+    # Both joints move linearly and arrive together after 0.5 s.
+    for k in (9, 24, 49):
+        u = (k + 1) / 50
+        assert frames[k].joints[ls] == pytest.approx(np.radians(-60.0) * u)
+        assert frames[k].joints[rk] == pytest.approx(np.radians(90.0) * u)
+    assert frames[49].joints[rk] == pytest.approx(np.radians(90.0))
+    # Unlisted joints keep their previous target; the next frame starts where this ended.
+    assert frames[60].joints[rk] == pytest.approx(np.radians(90.0))
+    assert frames[59].joints[ls] == pytest.approx(np.radians(-60.0 + 90.0 * 10 / 20))
+    assert frames[69].done and frames[69].joints[ls] == pytest.approx(np.radians(30.0))
+    assert frames[0].stiffness[0] == 0.7 and frames[69].stiffness[0] == 0.9
+
+
+def test_held_actions_keep_their_posture_and_play_exit_frames_when_left():
+    player = SpecialActionPlayer(ACTIONS)
+    player.start("sit", np.zeros(nao.NUM_JOINTS))
+    for _ in range(round(ACTIONS["sit"].duration / 0.01) + 50):
+        frame = player.tick()
+    assert frame.done and not frame.exiting
+    held = frame.joints
+    assert player.tick().joints == pytest.approx(held)
+    assert player.leave()
+    frames = [player.tick() for _ in range(round(ACTIONS["sit"].exit[0].duration / 0.01))]
+    assert frames[-1].done and frames[-1].exiting
+    assert not np.allclose(frames[-1].joints, held)
+    assert not player.leave()  # already leaving
+
+
+def _write(tmp_path, change):
+    data = json.loads(mp.SPECIAL_ACTIONS_FILE.read_text())
+    change(data)
+    path = tmp_path / "special_actions.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["sit"]["frames"][0]["jointsDeg"].update(LKneePitch=150.0),
+     "special action `sit`, frames 0: joint `LKneePitch` 150.0 deg is outside its limits"),
+    (lambda d: d["sit"]["frames"][0]["jointsDeg"].update(LKnee=10.0), "unknown joint `LKnee`"),
+    (lambda d: d["stand"]["frames"][0]["jointsDeg"].update(RHipYawPitch=0.0), "RHipYawPitch"),
+    (lambda d: d["stand"]["frames"][0].update(speed=1.0), "unknown key `speed`"),
+    (lambda d: d["stand"]["frames"][0].update(duration=0.0), "`duration`"),
+    (lambda d: d["stand"].update(exit=d["sit"]["exit"]), "`exit` frames need `hold`"),
+    (lambda d: d.pop("goalie_block"), "missing special action `goalie_block`"),
+])
+def test_the_file_is_strict_and_errors_name_file_action_frame_and_joint(tmp_path, change,
+                                                                        message):
+    path = _write(tmp_path, change)
+    with pytest.raises(mp.MotionParameterError) as error:
+        load_special_actions(path)
+    assert str(path) in str(error.value) and message in str(error.value)
+
+
+def test_the_stand_action_ends_in_the_walks_standing_posture():
+    from robot_agent.motion_engine.walking_engine import WalkingEngine
+
+    stand = ACTIONS["stand"].frames[-1].joints
+    walk = WalkingEngine().stand_joints()
+    legs = list(range(nao.L_LEG, nao.L_LEG + 6)) + list(range(nao.R_LEG, nao.R_LEG + 6))
+    assert np.degrees(stand[legs]) == pytest.approx(np.degrees(walk[legs]), abs=0.6)
