@@ -98,6 +98,7 @@ class FieldDimensions:
 
 
 FIELD = FieldDimensions()
+SIDELINE_SPACING_MM = 550.0  # between robots waiting on the touchline (7 fit in one half)
 
 
 def attack_direction(team: int) -> int:
@@ -108,7 +109,7 @@ def attack_direction(team: int) -> int:
 def sideline_pose(team: int, player: int, field: FieldDimensions = FIELD) -> Pose2D:
     """Where a robot waits before Ready: on the touchline of its own half, facing in."""
     side = -attack_direction(team)
-    x = side * (field.half_length_mm - 700.0 * player)
+    x = side * (field.half_length_mm - SIDELINE_SPACING_MM * player)
     return Pose2D(x, -field.half_width_mm, math.pi / 2)
 
 
