@@ -49,7 +49,8 @@ def _add_connection(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--listen", help="zenoh endpoint to listen on (default: a free loopback port)")
     parser.add_argument("--credentials", type=Path,
                         help="this process's zenoh credentials in a secured match (written by spl match into "
-                             "<run dir>/security/; default $SPL_CREDENTIALS): a client of the match's hub")
+                             "<run dir>/security/; default $SPL_CREDENTIALS): a client of the match's hub, "
+                             "which the world's credentials make it host")
 
 
 def config_from_args(args: argparse.Namespace, **overrides) -> MatchConfig:
@@ -204,15 +205,6 @@ def cmd_bench_teamcomm(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_view(args: argparse.Namespace) -> int:
-    from dashboards.meshcat_view import run_view
-    from match_runtime.transport import open_session
-
-    config = config_from_args(args)
-    with open_session(connect=args.connect, listen=args.listen, credentials=args.credentials) as session:
-        return run_view(session, config, args.url_file)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="spl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -246,11 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_connection(robot)
     robot.set_defaults(func=cmd_robot)
 
-    view = sub.add_parser("view", help="meshcat live 3D view (prints its URL first)")
-    _add_match_options(view)
-    _add_connection(view)
-    view.add_argument("--url-file", type=Path, help="also write the URL into this file")
-    view.set_defaults(func=cmd_view)
+    from dashboards.cli import add_commands  # spl view, spl dashboard, spl replay
+
+    add_commands(sub, _add_match_options, _add_connection)
 
     inject = sub.add_parser("inject", help="change a running match's team-message channel live")
     inject.add_argument("--match", dest="match_id", help="match id (default: the only running match)")

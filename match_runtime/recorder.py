@@ -9,6 +9,7 @@ with one seed have the same digest.
 from __future__ import annotations
 
 import hashlib
+import struct
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -92,7 +93,7 @@ def iter_log(path: str | Path):
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     yield channels[record.channel_id], record
-        except (McapError, EOFError):
+        except (McapError, EOFError, struct.error):  # cut inside a record
             return
 
 
