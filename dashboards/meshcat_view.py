@@ -3,7 +3,7 @@
 The page runs meshcat's viewer (three.js with meshcat's scene tree and visibility
 toggles) and gets its commands from this process over server-sent events
 (``dashboards.scene3d`` builds them, ``dashboards.dashboard`` serves them). It keeps only
-the newest data and redraws at most ``VIEW_FPS`` times a second, so it never slows the
+the newest data and redraws at most ``dashboards.dashboard.VIEW_FPS`` times a second, so it never slows the
 match: frames are dropped, nothing blocks. It exits when the match finishes.
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import zenoh
 
-from dashboards.dashboard import VIEW_FPS, serve_live  # noqa: F401  (VIEW_FPS: the redraw bound)
+from dashboards.dashboard import serve_live
 from match_runtime.config import MatchConfig
 
 

@@ -23,7 +23,6 @@ import bisect
 import json
 import logging
 import signal
-import struct
 import threading
 import time
 from array import array
@@ -33,9 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message
-from mcap.stream_reader import StreamReader
 from msgspec import Struct
 
 from dashboards import model
@@ -44,7 +40,7 @@ from dashboards.web import CommandHub, HttpError, LatestValue, Request, WebServe
 from match_runtime import messages as m
 from match_runtime.config import MOTION_TICK_MS
 from match_runtime.keys import parse_robot_key
-from match_runtime.recorder import NS_PER_MS, relative_topic
+from match_runtime.recorder import NS_PER_MS, iter_records, relative_topic
 
 log = logging.getLogger(__name__)
 
@@ -156,7 +152,7 @@ class ReplayLog:
         active: dict[str, bool] = {}
         last_gc: tuple | None = None
         with open(self.path, "rb") as stream:
-            for count, (channel, message) in enumerate(_records(stream)):
+            for count, (channel, message) in enumerate(iter_records(stream)):
                 if count % 20000 == 0:
                     self.progress = min(0.99, stream.tell() / size)
                 topic = relative_topic(channel.topic)
@@ -299,20 +295,6 @@ class ReplayLog:
             "game_state": state_at[1][1] if state_at else None,
             "world": None, "status": None,
         }
-
-
-def _records(stream):
-    """(channel, message) of an MCAP stream in file order (``recorder.iter_log`` on an
-    open stream, so that loading can report its progress); a cut log yields what it has."""
-    channels: dict[int, Channel] = {}
-    try:
-        for record in StreamReader(stream).records:
-            if isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Message):
-                yield channels[record.channel_id], record
-    except (McapError, EOFError, struct.error):  # cut short by a crash: what was flushed
-        return
 
 
 def _robot_order(name: str) -> tuple[int, int]:

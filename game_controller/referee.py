@@ -603,7 +603,6 @@ class AutoReferee:
 
     def _check_shot_over(self, facts: RefereeFacts, now: int) -> None:
         rules = self.rules
-        g = rules.game
         touch = tuple(facts.last_touch) if facts.last_touch else None
         speed = math.hypot(*facts.ball_velocity_mmps)
         if touch is None or speed > SHOT_BALL_STILL_MMPS:

@@ -83,18 +83,24 @@ def relative_topic(topic: str) -> str:
     return parts[2] if len(parts) == 3 and parts[0] == ROOT else topic
 
 
-def iter_log(path: str | Path):
-    """(channel, message) in file order; a log cut short by a crash yields what was flushed."""
+def iter_records(stream: BinaryIO):
+    """(channel, message) of an open MCAP stream in file order; a log cut short by a
+    crash (no footer, or cut inside a record) yields what was flushed."""
     channels: dict[int, Channel] = {}
+    try:
+        for record in StreamReader(stream).records:
+            if isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                yield channels[record.channel_id], record
+    except (McapError, EOFError, struct.error):
+        return
+
+
+def iter_log(path: str | Path):
+    """``iter_records`` of a log file."""
     with open(path, "rb") as stream:
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    yield channels[record.channel_id], record
-        except (McapError, EOFError, struct.error):  # cut inside a record
-            return
+        yield from iter_records(stream)
 
 
 def log_digest(path: str | Path) -> str:

@@ -152,11 +152,12 @@ class Module:
 
 
 # --------------------------------------------------------------------------- parameters
-def _merge(base: Any, overrides: Any) -> Any:
+def merge_overrides(base: Any, overrides: Any) -> Any:
+    """Nested parameter overrides merged key by key into the defaults (plain dicts)."""
     if isinstance(base, dict) and isinstance(overrides, Mapping):
         merged = dict(base)
         for key, value in overrides.items():
-            merged[key] = _merge(base[key], value) if key in base else value
+            merged[key] = merge_overrides(base[key], value) if key in base else value
         return merged
     return overrides
 
@@ -178,7 +179,7 @@ def load_parameters(kind: type[T], overrides: Mapping[str, Any] | None, module: 
                              f"({error})") from None
     if not overrides:
         return defaults
-    merged = _merge(msgspec.to_builtins(defaults), overrides)
+    merged = merge_overrides(msgspec.to_builtins(defaults), overrides)
     try:
         return msgspec.convert(merged, kind, strict=True)
     except msgspec.ValidationError as error:

@@ -76,7 +76,7 @@ SAFE_IMPULSE_NS = 1.0  # horizontal push a standing Nao survives (any direction)
 FSR_NEWTON_PER_KG = 9.81  # FSRs read kilogram-force
 RobotKey = tuple[int, int]
 
-_COLLISION_DETECTORS = {
+COLLISION_DETECTORS = {
     "fcl": "FCLCollisionDetector",
     "dart": "DARTCollisionDetector",
     "bullet": "BulletCollisionDetector",
@@ -138,9 +138,9 @@ class DynamicParams:
     def __post_init__(self) -> None:
         if not 0 < self.substep_s <= 0.01:
             raise ValueError(f"substep_s {self.substep_s} must be in (0, 0.01]")
-        if self.collision_detector not in _COLLISION_DETECTORS:
+        if self.collision_detector not in COLLISION_DETECTORS:
             raise ValueError(f"collision_detector {self.collision_detector!r} is not one of "
-                             f"{sorted(_COLLISION_DETECTORS)}")
+                             f"{sorted(COLLISION_DETECTORS)}")
         if not self.upright_tilt_rad < self.fallen_tilt_rad:
             raise ValueError("upright_tilt_rad must be below fallen_tilt_rad")
         if self.servo_gain_per_s * self.substep_s >= 1.0:
@@ -489,7 +489,7 @@ class DynamicWorld:
             world.setTimeStep(p.substep_s)
             world.setGravity(np.array([0.0, 0.0, -p.gravity_mps2]))
             world.setNumSimulationThreads(1)
-            world.setCollisionDetector(getattr(dart.collision, _COLLISION_DETECTORS[p.collision_detector])())
+            world.setCollisionDetector(getattr(dart.collision, COLLISION_DETECTORS[p.collision_detector])())
             deactivation = world.getDeactivationOptions()
             deactivation.mEnabled = False  # no sleeping bodies
             world.setDeactivationOptions(deactivation)

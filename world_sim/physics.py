@@ -103,7 +103,7 @@ import numpy as np
 
 from match_runtime.field import FIELD, FieldDimensions
 from match_runtime.messages import MotionOutput, Pose2D, RobotTruth, Vec3
-from world_sim.dynamic_robot import DynamicNao, DynamicParams, DynamicWorld
+from world_sim.dynamic_robot import COLLISION_DETECTORS, DynamicNao, DynamicParams, DynamicWorld
 from world_sim.nao_model import JOINT_NAMES, STAND_POSE
 from world_sim.sensors import KinematicSensorModel, RobotSensorReadings, SensorParams
 
@@ -112,12 +112,6 @@ TWO_PI = 2.0 * math.pi
 
 RobotKey = tuple[int, int]
 
-_COLLISION_DETECTORS = {
-    "fcl": "FCLCollisionDetector",
-    "dart": "DARTCollisionDetector",
-    "bullet": "BulletCollisionDetector",
-    "ode": "OdeCollisionDetector",
-}
 
 FIDELITIES = ("kinematic", "dynamic")
 _FEET = ("LFoot", "RFoot")
@@ -187,9 +181,9 @@ class PhysicsParams:
             if not self.dynamic_robot_reach_m > 0:
                 raise ValueError("dynamic_robot_reach_m must be > 0")
             self.dynamic_params()  # validates the combination
-        if self.collision_detector not in _COLLISION_DETECTORS:
+        if self.collision_detector not in COLLISION_DETECTORS:
             raise ValueError(f"collision_detector: {self.collision_detector!r} is not one of "
-                             f"{sorted(_COLLISION_DETECTORS)}")
+                             f"{sorted(COLLISION_DETECTORS)}")
         if not self.robot_ground_clearance_mm > 0:
             raise ValueError("robot_ground_clearance_mm must be > 0 (robots never touch the ground)")
         if self.ball_rolling_decel_mmps2 < 0:
@@ -275,7 +269,7 @@ class PhysicsWorld:
         world.setTimeStep(p.substep_s)
         world.setGravity(np.array([0.0, 0.0, -p.gravity_mps2]))
         world.setNumSimulationThreads(1)
-        world.setCollisionDetector(getattr(dart.collision, _COLLISION_DETECTORS[p.collision_detector])())
+        world.setCollisionDetector(getattr(dart.collision, COLLISION_DETECTORS[p.collision_detector])())
         deactivation = world.getDeactivationOptions()
         deactivation.mEnabled = False  # no sleeping bodies: every body is always simulated
         world.setDeactivationOptions(deactivation)

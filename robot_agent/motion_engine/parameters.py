@@ -27,7 +27,7 @@ from typing import Any, TypeVar
 import msgspec
 from msgspec import Struct
 
-from robot_agent.framework import ParameterError
+from robot_agent.framework import ParameterError, merge_overrides
 
 PARAMS_DIR = Path(__file__).resolve().parent / "params"
 WALKING_FILE = PARAMS_DIR / "walking.json"
@@ -295,15 +295,6 @@ def _camel(name: str) -> str:
     return head + "".join(part[:1].upper() + part[1:] for part in rest)
 
 
-def _merge(base: Any, overrides: Any) -> Any:
-    if isinstance(base, dict) and isinstance(overrides, Mapping):
-        merged = dict(base)
-        for key, value in overrides.items():
-            merged[key] = _merge(base[key], value) if key in base else value
-        return merged
-    return overrides
-
-
 def read_json(path: Path | str) -> Any:
     """The decoded JSON of a parameter file (errors name the file)."""
     path = Path(path)
@@ -334,7 +325,7 @@ def load(kind: type[T], path: Path | str, overrides: Mapping[str, Any] | None = 
         if not isinstance(overrides, Mapping):
             raise MotionParameterError(f"{override_source}: {kind.__name__}: expected an "
                                        f"object, got {type(overrides).__name__}")
-        merged = _merge(msgspec.to_builtins(value), overrides)
+        merged = merge_overrides(msgspec.to_builtins(value), overrides)
         value = convert(kind, merged, f"{override_source} (over {path})")
     return value
 

@@ -1,7 +1,6 @@
 """Acceptance of the match runtime: real multi-process matches over zenoh."""
 
 import json
-import os
 import signal
 import subprocess
 import time
