@@ -122,13 +122,7 @@ class AutoReferee:
         """A robot fact as the world would report it at ``pose``."""
         f = self.field
         x, y = pose.x_mm, pose.y_mm
-        side = 0
-        if abs(y) <= f.penalty_area_width_mm / 2 and abs(x) <= f.half_length_mm:
-            if x >= f.half_length_mm - f.penalty_area_depth_mm:
-                side = 1
-            elif x <= -(f.half_length_mm - f.penalty_area_depth_mm):
-                side = -1
-        return RobotFact(key[0], key[1], pose, fallen, not f.is_inside_field(x, y), side)
+        return RobotFact(key[0], key[1], pose, fallen, not f.is_inside_field(x, y), f.penalty_area_side(x, y))
 
     # ----------------------------------------------------------------------- queries
     def ball_mm(self) -> tuple[float, float]:

@@ -91,6 +91,13 @@ class FieldDimensions:
                               (x_front, -width / 2, "L"), (x_front, width / 2, "L")]
         return crossings
 
+    def penalty_area_side(self, x_mm: float, y_mm: float) -> int:
+        """+1 / -1 when the point is inside the penalty area at +x / -x, else 0."""
+        if abs(y_mm) > self.penalty_area_width_mm / 2 or abs(x_mm) > self.half_length_mm:
+            return 0
+        front_x = self.half_length_mm - self.penalty_area_depth_mm
+        return 1 if x_mm >= front_x else -1 if x_mm <= -front_x else 0
+
     def is_inside_field(self, x_mm: float, y_mm: float) -> bool:
         """True while the point is over the field or on its lines (outer line edge counts)."""
         margin = self.line_width_mm / 2

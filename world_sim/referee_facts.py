@@ -155,21 +155,11 @@ class RobotFactsTracker:
         self.tick_ms = tick_ms
         self._contact_ms: dict[tuple[tuple[int, int], tuple[int, int]], int] = {}
 
-    def penalty_area_side(self, x_mm: float, y_mm: float) -> int:
-        f = self.field
-        if abs(y_mm) > f.penalty_area_width_mm / 2 or abs(x_mm) > f.half_length_mm:
-            return 0
-        if x_mm >= f.half_length_mm - f.penalty_area_depth_mm:
-            return 1
-        if x_mm <= -(f.half_length_mm - f.penalty_area_depth_mm):
-            return -1
-        return 0
-
     def update(self, truths: list[RobotTruth],
                contacts: list[tuple[tuple[int, int], tuple[int, int]]]) -> tuple[list[RobotFact], list[RobotContact]]:
         robots = [RobotFact(t.team, t.player, t.pose_field, t.fallen,
                             not self.field.is_inside_field(t.pose_field.x_mm, t.pose_field.y_mm),
-                            self.penalty_area_side(t.pose_field.x_mm, t.pose_field.y_mm))
+                            self.field.penalty_area_side(t.pose_field.x_mm, t.pose_field.y_mm))
                   for t in truths if t.active]
         now = {tuple(sorted(pair)) for pair in contacts}
         self._contact_ms = {pair: self._contact_ms.get(pair, 0) + self.tick_ms for pair in sorted(now)}

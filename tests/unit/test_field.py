@@ -42,3 +42,11 @@ def test_start_and_kickoff_poses_are_in_the_own_half_and_legal():
             assert pose.x_mm * own >= 0 and FIELD.is_inside_field(pose.x_mm, pose.y_mm)
             if team == 2:  # the defending team stays outside the centre circle
                 assert math.hypot(pose.x_mm, pose.y_mm) >= FIELD.centre_circle_diameter_mm / 2
+
+
+def test_penalty_area_side():
+    assert FIELD.penalty_area_side(4000, 1900) == 1
+    assert FIELD.penalty_area_side(-2850, -1999) == -1
+    assert FIELD.penalty_area_side(2800, 0) == 0  # in front of the area
+    assert FIELD.penalty_area_side(4000, 2100) == 0  # beside it
+    assert FIELD.penalty_area_side(4600, 0) == 0  # behind the goal line

@@ -27,21 +27,10 @@ def tick_of(ms: int) -> int:
     return ms // MOTION_TICK_MS
 
 
-def penalty_area_side(x: float, y: float) -> int:
-    f = FIELD
-    if abs(y) > f.penalty_area_width_mm / 2 or abs(x) > f.half_length_mm:
-        return 0
-    if x >= f.half_length_mm - f.penalty_area_depth_mm:
-        return 1
-    if x <= -(f.half_length_mm - f.penalty_area_depth_mm):
-        return -1
-    return 0
-
-
 def robot_fact(team: int, player: int, x: float, y: float, theta: float = 0.0,
                fallen: bool = False) -> RobotFact:
     return RobotFact(team, player, Pose2D(x, y, theta), fallen, not FIELD.is_inside_field(x, y),
-                     penalty_area_side(x, y))
+                     FIELD.penalty_area_side(x, y))
 
 
 def facts(goal: int = 0, ball_out: BallOut | None = None, ball: tuple[float, float] = (0.0, 0.0),
