@@ -224,6 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     gc = sub.add_parser("gc", help="the game controller")
     gc.add_argument("--incarnation", type=int, default=0, help="restart count (set by spl match)")
+    gc.add_argument("--udp", dest="gc_udp", action="store_true", default=None,
+                    help="the GameController3 UDP bridge (same as --gc-udp)")
     _add_match_options(gc)
     _add_connection(gc)
     gc.set_defaults(func=cmd_gc)
