@@ -225,6 +225,13 @@ def _float32(value: object, name: str) -> float:
     return number
 
 
+def _check_header(what: str, header: bytes, expected_header: bytes, version: int, expected_version: int) -> None:
+    if header != expected_header:
+        raise WireError(f"{what}: header {header!r}, expected {expected_header!r}")
+    if version != expected_version:
+        raise WireError(f"{what}: version {version}, expected {expected_version}")
+
+
 def _exact(data: object, size: int, what: str) -> bytes:
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise WireError(f"{what}: expected bytes, got {type(data).__name__}")
@@ -286,10 +293,7 @@ def decode_control_data(data: bytes) -> ControlData:
     (header, version, packet_number, players_per_team, competition_phase, competition_type,
      game_phase, state, set_play, first_half, kicking_team, secs_remaining,
      secondary_time) = _CONTROL_HEAD.unpack_from(raw, 0)
-    if header != CONTROL_HEADER:
-        raise WireError(f"control data: header {header!r}, expected {CONTROL_HEADER!r}")
-    if version != CONTROL_VERSION:
-        raise WireError(f"control data: version {version}, expected {CONTROL_VERSION}")
+    _check_header("control data", header, CONTROL_HEADER, version, CONTROL_VERSION)
     _int(players_per_team, 1, MAX_NUM_PLAYERS, "playersPerTeam")
     _flag(first_half, "firstHalf")
     teams = []
@@ -343,10 +347,7 @@ def decode_return_data(data: bytes) -> ReturnData:
     """Strictly decode 32 bytes of ``RoboCupGameControlReturnData`` version 4."""
     raw = _exact(data, RETURN_SIZE, "return data")
     header, version, player_num, team_num, fallen, *floats = _RETURN.unpack(raw)
-    if header != RETURN_HEADER:
-        raise WireError(f"return data: header {header!r}, expected {RETURN_HEADER!r}")
-    if version != RETURN_VERSION:
-        raise WireError(f"return data: version {version}, expected {RETURN_VERSION}")
+    _check_header("return data", header, RETURN_HEADER, version, RETURN_VERSION)
     _int(player_num, 1, MAX_NUM_PLAYERS, "playerNum")
     _flag(fallen, "fallen")
     names = ("pose[0]", "pose[1]", "pose[2]", "ballAge", "ball[0]", "ball[1]")

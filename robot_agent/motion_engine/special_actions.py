@@ -62,13 +62,17 @@ class SpecialAction:
         return sum(f.duration for f in self.frames)
 
 
+def _reject_unknown(data: dict, allowed: set[str], where: str) -> None:
+    unknown = set(data) - allowed
+    if unknown:
+        raise MotionParameterError(f"{where}: unknown key `{sorted(unknown)[0]}` "
+                                   f"(allowed: {', '.join(sorted(allowed))})")
+
+
 def _frame(data: Any, where: str) -> KeyFrame:
     if not isinstance(data, dict):
         raise MotionParameterError(f"{where}: a key frame must be an object")
-    unknown = set(data) - _FRAME_KEYS
-    if unknown:
-        raise MotionParameterError(f"{where}: unknown key `{sorted(unknown)[0]}` "
-                                   f"(allowed: duration, stiffness, jointsDeg)")
+    _reject_unknown(data, _FRAME_KEYS, where)
     for key in _FRAME_KEYS:
         if key not in data:
             raise MotionParameterError(f"{where}: missing key `{key}`")
@@ -112,10 +116,7 @@ def parse_special_actions(data: Any, source: str) -> dict[str, SpecialAction]:
         where = f"{source}: special action `{name}`"
         if not isinstance(body, dict):
             raise MotionParameterError(f"{where}: must be an object")
-        unknown = set(body) - _ACTION_KEYS
-        if unknown:
-            raise MotionParameterError(f"{where}: unknown key `{sorted(unknown)[0]}` "
-                                       f"(allowed: hold, frames, exit)")
+        _reject_unknown(body, _ACTION_KEYS, where)
         if "frames" not in body:
             raise MotionParameterError(f"{where}: missing key `frames`")
         hold = body.get("hold", False)
