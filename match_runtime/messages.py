@@ -67,6 +67,8 @@ class SceneSnapshot(Struct, frozen=True):
     head_yaw_rad: float
     ball_field_mm: Vec3
     robots: list[SceneRobot]  # every other robot on the field
+    head_pitch_rad: float = 0.0  # positive looks down, as the Nao joint
+    torso_height_mm: float = 320.0  # torso centre above the ground (kinematic standing height)
 
 
 class SensorFrame(Struct, frozen=True):

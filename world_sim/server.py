@@ -272,13 +272,17 @@ class WorldServer:
             others = [m.SceneRobot(t.team, t.player, t.pose_field, t.fallen)
                       for t in self.truth.robots if (t.team, t.player) != rid]
             if self.physics.fidelity == "dynamic":
-                head_yaw = self.physics.sensor_truth(*rid).joint_angles_rad[JOINT_INDEX["HeadYaw"]]
+                joints = self.physics.sensor_truth(*rid).joint_angles_rad
+                head_yaw, head_pitch = joints[JOINT_INDEX["HeadYaw"]], joints[JOINT_INDEX["HeadPitch"]]
             else:
                 head_yaw = last.motion.head_yaw_rad if last is not None else 0.0
+                head_pitch = last.motion.head_pitch_rad if last is not None else 0.0
             snapshot = m.SceneSnapshot(
                 own_pose_field=self.physics.robot_pose(*rid),
                 head_yaw_rad=head_yaw,
-                ball_field_mm=self.truth.ball_field_mm, robots=others)
+                ball_field_mm=self.truth.ball_field_mm, robots=others,
+                head_pitch_rad=float(head_pitch),
+                torso_height_mm=self.physics.torso_height_m(*rid) * 1000.0)
         presses, self._chest_presses[rid] = self._chest_presses[rid], 0
         readings = self.physics.sensors(*rid)
         return m.SensorFrame(self.tick, self.sim_time_ms, cognition, self.physics.is_fallen(*rid),
