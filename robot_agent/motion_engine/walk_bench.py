@@ -1,0 +1,288 @@
+"""Walking benchmark: the walking engine driving the articulated Nao in DART.
+
+Why: the engine's unit tests check the plan; whether the plan walks is a question for the
+physics. Every trial here puts one Nao (``world_sim.dynamic_robot``, 2 ms substeps, seeded
+sensor noise) in its standing posture, runs the engine once per 10 ms tick with the
+robot's own sensor readings (joint angles, IMU, FSRs through :class:`SensorAdapter`) and
+measures the torso's motion in the field frame. Figures (:func:`measure_walking`):
+
+* fastest stable forward speed: requests from 0.30 m/s up in 0.02 m/s steps (the
+  forward limit raised to the request); a speed is stable when the robot walks the
+  whole trial without falling and its measured speed is within 10 % of the request;
+* sideways speed at 0.15 m/s asked, turn rate at 60 deg/s asked, an omni-directional
+  request (all three measured in the robot frame, within 10 % each);
+* stop: a stand request during a walk at 0.2 m/s is met with at most one step after
+  the ones already committed to the preview, and the robot comes to rest upright;
+* start: from standing straight into the fastest forward request without falling;
+* ZMP tracking: RMS distance (mm) between the reference ZMP and the ZMP measured by the
+  FSRs (placed by the planned feet, walking-engine frame) over a 0.2 m/s walk, with and
+  without sensor feedback;
+* push: the sideways impulse (N*s, at the torso's CoM, towards the robot's left) that
+  knocks over the 0.2 m/s walk, binary-searched with the same seed at the same gait
+  phase (start of a left single support), with and without feedback.
+
+"Without feedback" sets ``sensorControlRatio`` and the GyroTilt gains to 0; "with
+feedback" uses :data:`FEEDBACK` on top of the default parameters (walking.json).
+
+Run: ``nice .venv/bin/python -m robot_agent.motion_engine.walk_bench [--quick]`` (prints
+JSON to stdout, progress to stderr).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from match_runtime.messages import Pose2D
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine.parameters import load_walking
+from robot_agent.motion_engine.pattern_generator import SINGLE
+from robot_agent.motion_engine.walking_engine import SensorAdapter, WalkingEngine
+
+TICK_S = 0.01
+SUBSTEP_S = 0.002
+SETTLE_S = 0.5  # standing before the first request
+MEASURE_FROM_S = 3.0  # speeds are measured from this long after the request (start-up)
+SPEED_TOLERANCE = 0.1  # measured within 10 % of the request
+FORWARD_FROM_MPS = 0.30
+FORWARD_STEP_MPS = 0.02
+FORWARD_UP_TO_MPS = 0.50
+SIDEWAYS_MPS = 0.15
+TURN_RADPS = math.radians(60.0)
+OMNI_SPEED = (0.1, 0.05, 0.5)
+TRACKING_MPS = 0.2
+PUSH_MAX_NS = 8.0
+PUSH_RESOLUTION_NS = 0.05
+PUSH_SURVIVE_S = 3.0
+FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
+                                "rollControllerParams": [0.0, 0.0, 0.0]}
+FEEDBACK: dict[str, Any] = {}  # the defaults of walking.json are the feedback variant
+
+
+def _log(message: str) -> None:
+    print(f"[walk_bench] {message}", file=sys.stderr, flush=True)
+
+
+@dataclass
+class Trial:
+    """What one run recorded: per tick (time s, x m, y m, unwrapped heading rad), fall
+    time, ZMP errors (m), and the step numbers of the engine's frames."""
+
+    track: list[tuple[float, float, float, float]] = field(default_factory=list)
+    fell_s: float | None = None
+    zmp_errors_m: list[float] = field(default_factory=list)
+    steps: list[int] = field(default_factory=list)
+    standing: list[bool] = field(default_factory=list)
+    steps_planned_at_stop: int | None = None
+
+    def robot_frame_speed(self, start_s: float, end_s: float | None = None
+                          ) -> tuple[float, float, float]:
+        """Mean (vx, vy, vr) in the robot frame between ``start_s`` and ``end_s``: each
+        tick's displacement turned into the heading of its start."""
+        rows = np.array([r for r in self.track
+                         if r[0] >= start_s and (end_s is None or r[0] <= end_s)])
+        if len(rows) < 2:
+            return (0.0, 0.0, 0.0)
+        d = np.diff(rows, axis=0)
+        c, s = np.cos(rows[:-1, 3]), np.sin(rows[:-1, 3])
+        vx = float(np.sum(c * d[:, 1] + s * d[:, 2]))
+        vy = float(np.sum(-s * d[:, 1] + c * d[:, 2]))
+        span = rows[-1, 0] - rows[0, 0]
+        return (vx / span, vy / span, float(rows[-1, 3] - rows[0, 3]) / span)
+
+
+def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,
+              seed: int = 0, push: tuple[float, float] | None = None,
+              record_zmp_from_s: float | None = None, stop_at_s: float | None = None,
+              push_at_phase: bool = False) -> Trial:
+    """One walk in DART. ``schedule``: (vx, vy, vr) requested from SETTLE_S on (``None``:
+    stand). ``push``: (time s, impulse N*s to the robot's left); with ``push_at_phase``
+    the push waits for the first tick of a left single support at or after that time.
+    ``stop_at_s``: a stand request at that time. Stops early on a fall."""
+    # world_sim is imported here: the engine package must not need DART.
+    from world_sim.dynamic_robot import DynamicParams, DynamicWorld
+
+    engine = WalkingEngine(load_walking(overrides=overrides or {}))
+    world = DynamicWorld([(1, 1)], DynamicParams(substep_s=SUBSTEP_S), seed=seed)
+    key = world.robot_keys()[0]
+    names = nao.SENSOR_JOINT_NAMES
+    world.reset_standing(key, Pose2D(0.0, 0.0, 0.0),
+                         dict(zip(names, nao.to_names(engine.stand_joints(), names))))
+    robot = world.robot(key)
+    adapter = SensorAdapter(TICK_S)
+    trial = Trial()
+    heading = last = 0.0
+    pushed = False
+    for tick in range(round((SETTLE_S + seconds) / TICK_S)):
+        t = tick * TICK_S
+        if tick == round(SETTLE_S / TICK_S) and schedule is not None:
+            engine.request_speed(*schedule)
+        if stop_at_s is not None and tick == round(stop_at_s / TICK_S):
+            trial.steps_planned_at_stop = engine.pattern.steps
+            engine.request_stand()
+        s = world.sensors(key)
+        sensors = adapter(s.joint_angles_rad, names, s.accelerometer_mps2, s.gyro_radps,
+                          s.fsr_left_kg, s.fsr_right_kg)
+        frame = engine.tick(sensors)
+        if (push is not None and not pushed and t >= push[0]
+                and (not push_at_phase or (frame.phase == SINGLE and frame.support == nao.LEFT
+                                           and engine.pattern.current.swing_tick == 1))):
+            c, sn = math.cos(heading), math.sin(heading)
+            world.push(key, np.array([-sn * push[1], c * push[1], 0.0]))
+            pushed = True
+        world.set_targets(key, dict(zip(names, nao.to_names(frame.joints, names))))
+        world.step(TICK_S)
+        pose = robot.pose()
+        heading += math.remainder(pose.theta_rad - last, 2.0 * math.pi)
+        last = pose.theta_rad
+        trial.track.append((t + TICK_S, pose.x_mm / 1000.0, pose.y_mm / 1000.0, heading))
+        trial.steps.append(frame.step)
+        trial.standing.append(frame.standing)
+        if record_zmp_from_s is not None and t >= record_zmp_from_s and not frame.standing:
+            truth = robot.truth()  # the FSRs without noise: the RNG stream stays the same
+            zmp = engine._measured_zmp(engine.pattern.current, tuple(truth.fsr_left_kg),
+                                       tuple(truth.fsr_right_kg))
+            if zmp is not None:
+                trial.zmp_errors_m.append(math.hypot(zmp[0] - frame.zmp_ref[0],
+                                                     zmp[1] - frame.zmp_ref[1]))
+        if robot.fallen:
+            trial.fell_s = t + TICK_S
+            break
+    return trial
+
+
+def _within(measured: float, requested: float) -> bool:
+    return abs(measured - requested) <= SPEED_TOLERANCE * abs(requested)
+
+
+def fastest_forward(seconds: float, seed: int, overrides: dict[str, Any]
+                    ) -> tuple[float, float, dict[float, dict[str, Any]]]:
+    """(fastest stable request, its measured speed, every tried request's outcome)."""
+    best_request, best_measured = 0.0, 0.0
+    tried: dict[float, dict[str, Any]] = {}
+    request = FORWARD_FROM_MPS
+    while request <= FORWARD_UP_TO_MPS + 1e-9:
+        trial = run_trial((request, 0.0, 0.0), seconds,
+                          {**overrides, "maxSpeedXForward": max(request, 0.35)}, seed)
+        vx, vy, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+        ok = trial.fell_s is None and _within(vx, request)
+        tried[round(request, 3)] = {"fell_s": trial.fell_s, "vx": vx, "vy": vy, "vr": vr}
+        _log(f"forward {request:.2f} m/s: fell {trial.fell_s} vx {vx:.3f} vy {vy:.3f} "
+             f"vr {vr:.3f} -> {'stable' if ok else 'not stable'}")
+        if not ok:
+            break
+        best_request, best_measured = request, vx
+        request += FORWARD_STEP_MPS
+    return best_request, best_measured, tried
+
+
+def push_threshold(overrides: dict[str, Any], seed: int, push_s: float) -> float:
+    """The smallest sideways impulse (N*s) that knocks over the 0.2 m/s walk (binary
+    search to PUSH_RESOLUTION_NS; PUSH_MAX_NS if it survives that)."""
+    def survives(impulse: float) -> bool:
+        trial = run_trial((TRACKING_MPS, 0.0, 0.0), push_s - SETTLE_S + PUSH_SURVIVE_S + 0.5,
+                          overrides, seed, push=(push_s, impulse), push_at_phase=True)
+        _log(f"  push {impulse:.2f} N*s: {'survived' if trial.fell_s is None else 'fell'}")
+        return trial.fell_s is None
+
+    low, high = 0.0, PUSH_MAX_NS
+    if survives(high):
+        return high
+    while high - low > PUSH_RESOLUTION_NS:
+        middle = (low + high) / 2.0
+        if survives(middle):
+            low = middle
+        else:
+            high = middle
+    return high
+
+
+def _rms_mm(errors: list[float]) -> float:
+    return 1000.0 * float(np.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+
+
+def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | bool]:
+    """The walking figures (see the module doc); ``quick`` shortens every trial."""
+    walk_s = 6.0 if quick else 30.0
+    short_s = 6.0 if quick else 15.0
+    result: dict[str, float | bool] = {}
+    feedback = FEEDBACK
+    no_feedback = {**FEEDBACK, **FEEDBACK_OFF}
+
+    best, measured, _ = fastest_forward(walk_s, seed, feedback)
+    result["max_stable_forward_request_mps"] = best
+    result["max_stable_forward_mps"] = measured
+
+    trial = run_trial((0.3, 0.0, 0.0), walk_s, feedback, seed)
+    vx, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    result["walk_0_3_fell"] = trial.fell_s is not None
+    result["walk_0_3_mps"] = vx
+    result["walk_0_3_heading_drift_degps"] = math.degrees(vr)
+    _log(f"0.3 m/s for {walk_s} s: fell {trial.fell_s} vx {vx:.3f} drift {math.degrees(vr):.2f} deg/s")
+
+    trial = run_trial((0.0, SIDEWAYS_MPS, 0.0), short_s, feedback, seed)
+    _, vy, _ = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    result["sideways_mps"] = vy if trial.fell_s is None else 0.0
+    _log(f"sideways: fell {trial.fell_s} vy {vy:.3f}")
+
+    trial = run_trial((0.0, 0.0, TURN_RADPS), short_s, feedback, seed)
+    _, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    result["turn_degps"] = math.degrees(vr) if trial.fell_s is None else 0.0
+    _log(f"turn: fell {trial.fell_s} vr {math.degrees(vr):.1f} deg/s")
+
+    trial = run_trial(OMNI_SPEED, short_s, feedback, seed)
+    omni = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    result["omni_vx_mps"], result["omni_vy_mps"], result["omni_vr_radps"] = omni
+    result["omni_ok"] = trial.fell_s is None and all(
+        _within(m, r) for m, r in zip(omni, OMNI_SPEED))
+    _log(f"omni {OMNI_SPEED}: fell {trial.fell_s} measured {np.round(omni, 3).tolist()}")
+
+    stop_s = SETTLE_S + 3.0
+    trial = run_trial((TRACKING_MPS, 0.0, 0.0), 3.0 + 4.0, feedback, seed, stop_at_s=stop_s)
+    planned = trial.steps_planned_at_stop or 0
+    last_step = max(trial.steps) if trial.steps else 0
+    rest_index = next((i for i in range(len(trial.standing))
+                       if trial.track[i][0] > stop_s and trial.standing[i]), None)
+    still = rest_index is not None and math.hypot(
+        trial.track[-1][1] - trial.track[rest_index][1],
+        trial.track[-1][2] - trial.track[rest_index][2]) < 0.01
+    result["stop_steps_after_request"] = float(last_step - planned)
+    result["stop_time_s"] = (trial.track[rest_index][0] - stop_s) if rest_index is not None else math.nan
+    result["stop_within_one_step"] = (trial.fell_s is None and last_step - planned <= 1 and still)
+    _log(f"stop: fell {trial.fell_s} steps after request {last_step - planned} "
+         f"standing after {result['stop_time_s']:.2f} s, still {still}")
+
+    trial = run_trial((max(best, FORWARD_FROM_MPS), 0.0, 0.0), 4.0,
+                      {**feedback, "maxSpeedXForward": max(best, 0.35)}, seed)
+    result["start_from_standing_ok"] = trial.fell_s is None
+    _log(f"start from standing at {max(best, FORWARD_FROM_MPS):.2f} m/s: fell {trial.fell_s}")
+
+    for name, overrides in (("feedback", feedback), ("no_feedback", no_feedback)):
+        trial = run_trial((TRACKING_MPS, 0.0, 0.0), short_s, overrides, seed,
+                          record_zmp_from_s=SETTLE_S + 1.5)
+        result[f"zmp_rms_mm_{name}"] = _rms_mm(trial.zmp_errors_m)
+        result[f"tracking_fell_{name}"] = trial.fell_s is not None
+        _log(f"ZMP RMS {name}: {result[f'zmp_rms_mm_{name}']:.1f} mm, fell {trial.fell_s}")
+
+    push_s = SETTLE_S + 3.0
+    for name, overrides in (("feedback", feedback), ("no_feedback", no_feedback)):
+        _log(f"push threshold, {name}")
+        result[f"push_impulse_ns_{name}"] = push_threshold(overrides, seed, push_s)
+    result["push_survival_ratio"] = (result["push_impulse_ns_feedback"]
+                                     / result["push_impulse_ns_no_feedback"])
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    print(json.dumps(measure_walking(quick="--quick" in args), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
