@@ -193,6 +193,22 @@ def _rotation_from_vector(wx: float, wy: float, wz: float) -> np.ndarray:
                      [z * x * t - y * s, z * y * t + x * s, c + z * z * t]])
 
 
+def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis * angle) of a rotation matrix: the free joint's coordinates."""
+    cos_theta = min(max((np.trace(rotation) - 1.0) / 2.0, -1.0), 1.0)
+    theta = math.acos(cos_theta)
+    if theta < 1e-9:
+        return np.zeros(3)
+    if theta > math.pi - 1e-6:  # half turn: the axis from the symmetric part
+        axis = np.sqrt(np.maximum((np.diag(rotation) + 1.0) / 2.0, 0.0))
+        k = int(np.argmax(axis))
+        axis = (rotation[:, k] + np.eye(3)[:, k]) / (2.0 * axis[k])
+        return axis / np.linalg.norm(axis) * theta
+    axis = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
+                     rotation[1, 0] - rotation[0, 1]]) / (2.0 * math.sin(theta))
+    return axis * theta
+
+
 class DynamicNao:
     """One articulated Nao in a DART world: servos, pushes, sensors."""
 
@@ -302,19 +318,61 @@ class DynamicNao:
         """Teleport: the robot stands at ``pose`` (field frame, mm / rad) in the given joint
         angles (``STAND_POSE`` for the joints not given), soles just above the ground, at
         rest; the servo targets become these angles and the fallen flag clears."""
-        p = self.params
+        angles = self._pose_angles(joint_angles)
+        positions = np.zeros(self._n_dofs)
+        positions[2] = pose.theta_rad  # rotation vector about z
+        positions[self._dofs] = angles
+        self.skeleton.setPositions(positions)
+        lowest = min(self._sole_point_world(foot)[2] for foot in self._feet)
+        self._teleport(positions, angles, pose, lowest, fallen=False)
+
+    def reset_lying(self, pose: Pose2D, face_down: bool, joint_angles: dict[str, float] | None = None) -> None:
+        """Teleport: the robot lies on its front (``face_down``) or its back, head towards
+        ``pose.theta_rad``, torso above ``pose`` (field frame, mm / rad), in the given joint
+        angles (``STAND_POSE`` for the others), its lowest point just above the ground, at
+        rest; the servo targets become these angles and the fallen flag is set."""
+        angles = self._pose_angles(joint_angles)
+        # torso z (up) along the heading, torso x (front) down when face down, up otherwise
+        c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+        front = np.array([0.0, 0.0, -1.0 if face_down else 1.0])
+        up = np.array([c, s, 0.0])
+        rotation = np.column_stack((front, np.cross(up, front), up))
+        positions = np.zeros(self._n_dofs)
+        positions[0:3] = _rotation_vector(rotation)
+        positions[self._dofs] = angles
+        self.skeleton.setPositions(positions)
+        self._teleport(positions, angles, pose, self._lowest_point_z(), fallen=True)
+
+    def _pose_angles(self, joint_angles: dict[str, float] | None) -> np.ndarray:
         angles = pose_array({**STAND_POSE, **(joint_angles or {})})
         if joint_angles and "LHipYawPitch" not in joint_angles and "RHipYawPitch" in joint_angles:
             angles[_L_HYP] = angles[_R_HYP]
         angles[_R_HYP] = angles[_L_HYP]
-        angles = np.clip(angles, self.model.lower_rad, self.model.upper_rad)
-        positions = np.zeros(self._n_dofs)
-        positions[2] = pose.theta_rad  # rotation vector about z
-        positions[self._dofs] = angles
+        return np.clip(angles, self.model.lower_rad, self.model.upper_rad)
+
+    def _lowest_point_z(self) -> float:
+        """The lowest corner of any collision shape's bounding box (world z, m)."""
+        lowest = math.inf
+        corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
+        for b in range(self.skeleton.getNumBodyNodes()):
+            body = self.skeleton.getBodyNode(b)
+            for n in range(body.getNumShapeNodes()):
+                node = body.getShapeNode(n)
+                box = node.getShape().getBoundingBox()
+                low, high = np.asarray(box.getMin()), np.asarray(box.getMax())
+                frame = node.getWorldTransform().matrix()
+                points = (low + corners * (high - low)) @ frame[:3, :3].T + frame[:3, 3]
+                lowest = min(lowest, float(points[:, 2].min()))
+        return lowest
+
+    def _teleport(self, positions: np.ndarray, angles: np.ndarray, pose: Pose2D, lowest_m: float,
+                  fallen: bool) -> None:
+        """Move the posed skeleton over ``pose`` with its lowest point ``lowest_m`` lifted to
+        the clearance, at rest, servo targets the angles; sensors reset."""
+        p = self.params
         skeleton = self.skeleton
-        skeleton.setPositions(positions)
-        lowest = min(self._sole_point_world(foot)[2] for foot in self._feet)
-        positions[3:6] = (pose.x_mm / MM_PER_M, pose.y_mm / MM_PER_M, p.stand_clearance_m - lowest)
+        positions[3:6] = (pose.x_mm / MM_PER_M, pose.y_mm / MM_PER_M,
+                          positions[5] + p.stand_clearance_m - lowest_m)
         skeleton.setPositions(positions)
         skeleton.setVelocities(np.zeros(self._n_dofs))
         skeleton.setAccelerations(np.zeros(self._n_dofs))
@@ -328,7 +386,7 @@ class DynamicNao:
         self._acc = -self._gravity @ _rotation_from_vector(*positions[0:3])  # at rest: -g, torso frame
         self._gyro = np.zeros(3)
         self._fsr = np.zeros(8)
-        self._fallen = False
+        self._fallen = fallen
 
     # ------------------------------------------------------------------ stepping hooks
     def before_substep(self) -> None:
@@ -557,6 +615,10 @@ class DynamicWorld:
 
     def reset_standing(self, key: RobotKey, pose: Pose2D, joint_angles: dict[str, float] | None = None) -> None:
         self.robot(key).reset_standing(pose, joint_angles)
+
+    def reset_lying(self, key: RobotKey, pose: Pose2D, face_down: bool,
+                    joint_angles: dict[str, float] | None = None) -> None:
+        self.robot(key).reset_lying(pose, face_down, joint_angles)
 
     def sensors(self, key: RobotKey) -> NaoSensors:
         return self.robot(key).sensors()

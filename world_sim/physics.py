@@ -477,6 +477,17 @@ class PhysicsWorld:
         robot.walking = False
         robot.sensor_model.reset(self._world.getTime())
 
+    def lay_robot_down(self, team: int, player: int, pose: Pose2D, face_down: bool,
+                       joint_angles: dict[str, float] | None = None) -> None:
+        """Dynamic only: teleport a Nao lying on its front or back (``DynamicNao.reset_lying``),
+        at rest, fallen flag set (for stand-up trials)."""
+        robot = self._robot(team, player)
+        if robot.nao is None:
+            raise ValueError("lay_robot_down needs the dynamic fidelity")
+        robot.command = None
+        robot.fallen_s = 0.0
+        robot.nao.reset_lying(pose, face_down, joint_angles)
+
     def set_ball(self, x_mm: float, y_mm: float, vx_mmps: float = 0.0, vy_mmps: float = 0.0) -> None:
         """Place the ball on the ground, rolling (without slip) at the given velocity."""
         positions = np.zeros(6)

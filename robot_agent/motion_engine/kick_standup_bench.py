@@ -1,0 +1,196 @@
+"""Kick and stand-up benchmark on the dynamic Nao in DART (issue 6, kick half).
+
+The motion selector drives one articulated Nao of a ``PhysicsWorld(fidelity="dynamic")``
+with the ball, in 10 ms ticks, as the robot stack would: joint targets and stiffness from
+the selector, body angles (roll, tilt) from the torso's orientation.
+
+* kicks: the robot stands 1 s, the ball is placed in front of a foot (robot frame
+  ``x`` 0.17-0.19 m, ``y`` +-0.04-0.06 m), the kick target lies 3 m from the ball in a
+  requested direction (front kicks: -25..25 deg, side kicks: +-65..90 deg, seeded). The
+  ball's travel and direction are taken when it has stopped (or after ``roll_timeout_s``);
+  a fall is any fallen flag from the kick request to the end of the roll;
+* stand-ups: the robot is laid on its front or back (yaw, +-50 mm offsets, seeded), limp
+  for 0.5 s, then the selector stands it up by itself (fallen state, tilt sign). Success:
+  the selector has left the special action within ``standup_timeout_s`` and for the
+  following 2 s the robot is never fallen and ends with its torso within 3 cm of the
+  standing height.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from match_runtime.messages import MotionOutput, Pose2D
+from robot_agent.motion_engine import nao_model as nao
+from robot_agent.motion_engine.motion_selector import SPECIAL, MotionCommand, MotionSelector
+from robot_agent.motion_engine.walking_engine import WalkSensors
+from world_sim.nao_model import JOINT_NAMES
+from world_sim.physics import PhysicsParams, PhysicsWorld
+
+TICK_S = 0.01
+KEY = (1, 1)
+FRONT_DIRECTIONS_DEG = (-25.0, 25.0)
+SIDE_DIRECTIONS_DEG = (65.0, 90.0)
+KICK_TARGET_DISTANCE_M = 3.0
+STANDING_HEIGHT_TOLERANCE_M = 0.03
+STABLE_AFTER_S = 2.0
+
+
+class _Trial:
+    """One robot, the ball and a motion selector, stepped together."""
+
+    def __init__(self) -> None:
+        self.physics = PhysicsWorld([KEY], PhysicsParams(fidelity="dynamic"))
+        self.robot = self.physics.dynamic_world.robot(KEY)
+        self.selector = MotionSelector()
+        self.stand = self.selector.walking.stand_joints()
+        self.frame = None
+
+    def stand_up_straight(self, seconds: float) -> None:
+        self.robot.reset_standing(Pose2D(0.0, 0.0, 0.0), self._names(self.stand))
+        self.run(MotionCommand(), seconds)
+
+    @staticmethod
+    def _names(joints: np.ndarray) -> dict[str, float]:
+        return dict(zip(JOINT_NAMES, nao.to_names(joints, JOINT_NAMES)))
+
+    def body_angles(self) -> tuple[float, float]:
+        """(roll, tilt) of the torso, rad; tilt > 0: leaning forward."""
+        r = self.robot.torso_rotation()
+        return (math.atan2(r[2, 1], r[2, 2]), math.asin(min(max(-r[2, 0], -1.0), 1.0)))
+
+    def tick(self, command: MotionCommand, ball: tuple[float, float] | None = None):
+        self.frame = frame = self.selector.tick(command, WalkSensors(body_angles=self.body_angles()),
+                                                ball=ball)
+        self.robot.set_stiffness(float(np.max(frame.stiffness)))
+        self.physics.command_motion(*KEY, MotionOutput(Pose2D(0.0, 0.0, 0.0), None, 0.0,
+                                                       nao.to_names(frame.joints, JOINT_NAMES)))
+        self.physics.step(TICK_S)
+        return frame
+
+    def run(self, command: MotionCommand, seconds: float) -> None:
+        for _ in range(round(seconds / TICK_S)):
+            self.tick(command)
+
+    def ball_robot(self) -> tuple[float, float]:
+        """The ball in the robot frame (m), from the torso pose."""
+        pose, ball = self.robot.pose(), self.physics.ball_position_mm()
+        dx, dy = (ball.x - pose.x_mm) / 1000.0, (ball.y - pose.y_mm) / 1000.0
+        c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+        return (c * dx + s * dy, -s * dx + c * dy)
+
+
+def kick_trial(ball_robot_m: tuple[float, float], direction_rad: float,
+               roll_timeout_s: float = 8.0) -> dict:
+    """One kick towards ``direction_rad`` (robot frame) of a ball at ``ball_robot_m``:
+    the ball's travel (m), its direction error (deg) and whether the robot fell."""
+    trial = _Trial()
+    trial.stand_up_straight(1.0)
+    pose = trial.robot.pose()
+    c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+    bx = pose.x_mm / 1000.0 + c * ball_robot_m[0] - s * ball_robot_m[1]
+    by = pose.y_mm / 1000.0 + s * ball_robot_m[0] + c * ball_robot_m[1]
+    trial.physics.set_ball(bx * 1000.0, by * 1000.0)
+    target = (ball_robot_m[0] + KICK_TARGET_DISTANCE_M * math.cos(direction_rad),
+              ball_robot_m[1] + KICK_TARGET_DISTANCE_M * math.sin(direction_rad))
+    command = MotionCommand("kick", kick_target=target)
+    fell, kicked, started = False, False, False
+    for _ in range(round((3.0 + roll_timeout_s) / TICK_S)):
+        frame = trial.tick(command if not kicked else MotionCommand(), trial.ball_robot())
+        started = started or frame.motion == "kick"
+        kicked = kicked or (started and frame.motion != "kick")
+        fell = fell or trial.robot.fallen
+        speed = trial.physics.ball_velocity_mmps()
+        if kicked and math.hypot(speed.x, speed.y) < 5.0:
+            break
+    ball = trial.physics.ball_position_mm()
+    dx, dy = ball.x / 1000.0 - bx, ball.y / 1000.0 - by
+    distance = math.hypot(dx, dy)
+    wanted = pose.theta_rad + direction_rad
+    error = abs(math.degrees(math.remainder(math.atan2(dy, dx) - wanted, 2.0 * math.pi)))
+    return {"distance_m": distance, "angle_error_deg": error if distance > 0.01 else 180.0,
+            "fell": fell}
+
+
+def standup_trial(face_down: bool, yaw_rad: float, offset_mm: tuple[float, float],
+                  standup_timeout_s: float = 12.0) -> bool:
+    """Lay the robot down, let the selector stand it up; see the module doc for success."""
+    trial = _Trial()
+    standing_height = 0.0
+    trial.stand_up_straight(0.5)
+    standing_height = trial.robot.torso_height_m()
+    trial.physics.lay_robot_down(*KEY, Pose2D(offset_mm[0], offset_mm[1], yaw_rad), face_down)
+    trial.robot.set_stiffness(0.0)
+    for _ in range(50):  # limp, settling
+        trial.physics.step(TICK_S)
+    command = MotionCommand()
+    played = False
+    for _ in range(round(standup_timeout_s / TICK_S)):
+        frame = trial.tick(command)
+        played = played or frame.motion == SPECIAL
+        if played and frame.motion != SPECIAL:
+            break
+    else:
+        return False
+    for _ in range(round(STABLE_AFTER_S / TICK_S)):
+        trial.tick(command)
+        if trial.robot.fallen:
+            return False
+    return trial.robot.torso_height_m() >= standing_height - STANDING_HEIGHT_TOLERANCE_M
+
+
+def _kick_series(rng: np.random.Generator, kicks: int, side: bool) -> list[dict]:
+    results = []
+    low, high = SIDE_DIRECTIONS_DEG if side else FRONT_DIRECTIONS_DEG
+    for i in range(kicks):
+        foot = 1.0 if rng.random() < 0.5 else -1.0
+        ball = (float(rng.uniform(0.17, 0.19)), foot * float(rng.uniform(0.04, 0.06)))
+        direction = math.radians(float(rng.uniform(low, high)))
+        if side:
+            direction *= -foot  # the inner side of the foot: the ball goes across the robot
+        result = kick_trial(ball, direction)
+        results.append(result)
+        print(f"{'side' if side else 'front'} kick {i + 1}/{kicks}: ball ({ball[0]:.3f}, "
+              f"{ball[1]:.3f}) m, {math.degrees(direction):.1f} deg: "
+              f"{result['distance_m']:.2f} m, error {result['angle_error_deg']:.1f} deg"
+              f"{', FELL' if result['fell'] else ''}", file=sys.stderr, flush=True)
+    return results
+
+
+def measure_kick_and_standup(seed: int = 0, kicks: int = 20, standups: int = 10) -> dict:
+    """Kick distance and direction error (front kicks ``kicks``, side kicks half as many,
+    at least one), falls, and stand-up success fractions from front and back."""
+    rng = np.random.default_rng(seed)
+    front = _kick_series(rng, kicks, side=False)
+    side = _kick_series(rng, max(1, kicks // 2), side=True)
+    successes = {}
+    for face_down, name in ((True, "front"), (False, "back")):
+        count = 0
+        for i in range(standups):
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            offset = (float(rng.uniform(-50.0, 50.0)), float(rng.uniform(-50.0, 50.0)))
+            ok = standup_trial(face_down, yaw, offset)
+            count += ok
+            print(f"stand up from {name} {i + 1}/{standups}: yaw {math.degrees(yaw):.0f} deg: "
+                  f"{'up' if ok else 'FAILED'}", file=sys.stderr, flush=True)
+        successes[name] = count / standups if standups else 0.0
+
+    def mean(rows, key):
+        return float(np.mean([r[key] for r in rows])) if rows else 0.0
+
+    return {
+        "kicks": len(front),
+        "kick_distance_m_mean": mean(front, "distance_m"),
+        "kick_distance_m_min": min((r["distance_m"] for r in front), default=0.0),
+        "kick_angle_error_deg_mean": mean(front, "angle_error_deg"),
+        "kick_falls": sum(r["fell"] for r in front) + sum(r["fell"] for r in side),
+        "side_kicks": len(side),
+        "side_kick_distance_m_mean": mean(side, "distance_m"),
+        "side_kick_angle_error_deg_mean": mean(side, "angle_error_deg"),
+        "standup_trials": standups,
+        "standup_success_front": successes["front"],
+        "standup_success_back": successes["back"],
+    }
