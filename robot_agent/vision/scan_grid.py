@@ -1,0 +1,239 @@
+"""Scan lines: where the vision looks at pixels instead of reading the whole image.
+
+Radial scan lines (Nao Devils report 3.2) are the images of rays on the field that start at
+the point below the camera, at a constant angular spacing: a ball or robot at distance r
+is crossed by lines r * spacing apart on the ground, so the spacing sets the smallest
+object found at a given distance. Near the robot the lines crowd, so (as in B-Human's
+scan grid) only every 2^j-th line reaches in closer than where the spacing of that subset
+exceeds ``max_ground_spacing_mm``: every line stays within that spacing of its
+neighbours at every distance, with a fraction of the samples. Each ray runs to
+``max_distance_mm`` (which stays below the horizon) and is clipped to the image; the
+field border ends it later, per image, from the colours (segments.field_boundary).
+Above the horizon, where no field ray reaches, a sparse set of lines parallel to the
+horizon finds far goal posts.
+
+Samples along a line are ``sample_step_px`` apart (measured along the dominant image
+axis), ordered from near to far on radial lines and left to right on horizontal ones;
+radial lines are ordered left to right in the image (chains link across neighbours).
+The grid is built in the frame of the camera model: with a model in the robot frame,
+``ground_robot_mm`` is the ground point of each sample (NaN above the horizon).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from msgspec import Struct
+
+from robot_agent.hardware.camera.camera_model import CameraModel
+
+RADIAL = 0
+HORIZONTAL = 1
+_NEAR_DEPTH_MM = 10.0  # ground points closer to the camera plane are not projected
+
+
+class ScanGridParameters(Struct, frozen=True, forbid_unknown_fields=True):
+    """Scan-line layout; the defaults cross a 100 mm ball at least once up to 5.7 m."""
+
+    angle_step_deg: float = 1.0  # between neighbouring radial lines on the ground
+    max_ground_spacing_mm: float = 80.0  # thinning near the robot keeps lines this close
+    max_thinning_level: int = 4  # every 2^level-th line runs all the way in
+    sample_step_px: int = 1  # between samples along a line
+    min_distance_mm: float = 50.0  # radial lines start this far from the point below the camera
+    max_distance_mm: float = 11000.0  # ... and end here (or at the image border)
+    min_line_length_px: float = 4.0  # shorter clipped lines are dropped
+    horizontal_offsets_px: tuple[float, ...] = (-3.0, -8.0, -16.0)  # from the horizon, - is up
+
+    def __post_init__(self) -> None:
+        if not 0.05 <= self.angle_step_deg <= 30.0:
+            raise ValueError("angle_step_deg must be within 0.05..30")
+        if not 1.0 <= self.max_ground_spacing_mm <= 10000.0:
+            raise ValueError("max_ground_spacing_mm must be within 1..10000")
+        if not 0 <= self.max_thinning_level <= 8:
+            raise ValueError("max_thinning_level must be within 0..8")
+        if not 1 <= self.sample_step_px <= 32:
+            raise ValueError("sample_step_px must be within 1..32")
+        if not 0.0 <= self.min_distance_mm < self.max_distance_mm <= 100000.0:
+            raise ValueError("need 0 <= min_distance_mm < max_distance_mm <= 100000")
+        if not 1.0 <= self.min_line_length_px <= 1000.0:
+            raise ValueError("min_line_length_px must be within 1..1000")
+        if len(self.horizontal_offsets_px) > 32 or any(
+                not math.isfinite(o) or abs(o) > 1000.0 for o in self.horizontal_offsets_px):
+            raise ValueError("at most 32 horizontal_offsets_px, each within -1000..1000")
+
+
+@dataclass(frozen=True)
+class ScanGrid:
+    """All samples of all scan lines, CSR-style: line i owns samples
+    ``line_start[i]:line_start[i + 1]``."""
+
+    u_px: np.ndarray  # (N,) int32
+    v_px: np.ndarray  # (N,) int32
+    line_start: np.ndarray  # (L + 1,) int64
+    line_kind: np.ndarray  # (L,) uint8: RADIAL or HORIZONTAL
+    line_angle_rad: np.ndarray  # (L,) ground direction of radial lines (camera model frame), NaN else
+    ground_robot_mm: np.ndarray  # (N, 2) ground point of each sample, NaN above the horizon
+    width_px: int
+    height_px: int
+
+    @property
+    def line_count(self) -> int:
+        return len(self.line_kind)
+
+    @property
+    def sample_count(self) -> int:
+        return len(self.u_px)
+
+    def line_of_sample(self) -> np.ndarray:
+        """(N,) index of the line each sample belongs to."""
+        return np.repeat(np.arange(self.line_count), np.diff(self.line_start))
+
+    def radial_lines(self) -> np.ndarray:
+        return np.flatnonzero(self.line_kind == RADIAL)
+
+
+def _clip_segments(start_px: np.ndarray, end_px: np.ndarray, width_px: int, height_px: int,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Liang-Barsky for many 2D segments against the pixel-centre rectangle: the kept
+    parameter interval [t0, t1] of each (empty where t0 >= t1)."""
+    delta = end_px - start_px
+    p = np.concatenate([-delta, delta], axis=1)  # (K, 4): u >= 0, v >= 0, u <= W-1, v <= H-1
+    q = np.concatenate([start_px, np.array([width_px - 1.0, height_px - 1.0]) - start_px], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = q / p
+    t0 = np.max(np.where(p < 0.0, ratio, 0.0), axis=1, initial=0.0)
+    t1 = np.min(np.where(p > 0.0, ratio, 1.0), axis=1, initial=1.0)
+    outside = np.any((p == 0.0) & (q < 0.0), axis=1)
+    return t0, np.where(outside, -1.0, t1)
+
+
+def _order_around_gap(angles_rad: np.ndarray) -> np.ndarray:
+    """Indices of the angles in descending order (left to right in the image), starting
+    after the largest gap so that a wedge across +-pi stays contiguous."""
+    order = np.argsort(-angles_rad, kind="stable")
+    if len(order) < 2:
+        return order
+    sorted_angles = angles_rad[order]
+    gaps = np.append(sorted_angles[:-1] - sorted_angles[1:],
+                     sorted_angles[-1] + 2.0 * math.pi - sorted_angles[0])
+    return np.roll(order, -(int(np.argmax(gaps)) + 1))
+
+
+@lru_cache(maxsize=8)
+def _radial_layout(params: ScanGridParameters) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Angles, unit ground directions (K, 3) and thinned start distances of all rays."""
+    count = int(round(360.0 / params.angle_step_deg))
+    index = np.arange(count)
+    angles = index * (2.0 * math.pi / count) - math.pi
+    level = np.zeros(count, np.int64)  # j: index divisible by 2^j (up to the maximum level)
+    for j in range(1, params.max_thinning_level + 1):
+        level[index % (1 << j) == 0] = j
+    step_rad = 2.0 * math.pi / count
+    thinned_start = params.max_ground_spacing_mm / (step_rad * np.exp2(level + 1))
+    thinned_start[level == params.max_thinning_level] = 0.0
+    directions = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(count)])
+    return angles, directions, np.maximum(params.min_distance_mm, thinned_start)
+
+
+def _radial_segments(camera: CameraModel, params: ScanGridParameters,
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Image start (near) and end (far) points of the visible radial lines, and their angles."""
+    k = camera.intrinsics
+    angles, directions, r_near = _radial_layout(params)
+    rotation_to_camera = camera.field_to_camera[:3, :3]
+    direction_camera = directions @ rotation_to_camera.T  # d(camera point) / d(distance)
+    foot_camera = rotation_to_camera[:, 2] * -camera.camera_to_field[2, 3]
+    r_far = np.full(len(angles), params.max_distance_mm)
+    rate = direction_camera[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        limit = (_NEAR_DEPTH_MM - foot_camera[0]) / rate
+    r_near = np.where(rate > 1e-12, np.maximum(r_near, limit), r_near)
+    r_far = np.where(rate < -1e-12, np.minimum(r_far, limit), r_far)
+    if foot_camera[0] <= _NEAR_DEPTH_MM:  # rays that never get in front of the camera
+        r_far = np.where(np.abs(rate) <= 1e-12, -1.0, r_far)
+    keep = r_near < r_far
+    angles, direction_camera, r_near, r_far = angles[keep], direction_camera[keep], \
+        r_near[keep], r_far[keep]
+    near_pixels, _ = camera.camera_to_pixel(foot_camera + r_near[:, None] * direction_camera)
+    far_pixels, _ = camera.camera_to_pixel(foot_camera + r_far[:, None] * direction_camera)
+    t0, t1 = _clip_segments(near_pixels, far_pixels, k.width_px, k.height_px)
+    delta = far_pixels - near_pixels
+    start, end = near_pixels + t0[:, None] * delta, near_pixels + t1[:, None] * delta
+    length = np.abs(end - start).max(axis=1)
+    keep = (t1 > t0) & (length >= params.min_line_length_px)
+    order = _order_around_gap(angles[keep])
+    return start[keep][order], end[keep][order], angles[keep][order]
+
+
+def _horizontal_segments(camera: CameraModel, params: ScanGridParameters,
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Lines parallel to the horizon at the given offsets, clipped to the image."""
+    horizon = camera.horizon_line()
+    if horizon is None or not params.horizontal_offsets_px:
+        return np.empty((0, 2)), np.empty((0, 2))
+    k = camera.intrinsics
+    normal = np.array([horizon.a, horizon.b])
+    along = np.array([horizon.b, -horizon.a])  # left to right when the ground is below
+    centre = np.array([(k.width_px - 1) / 2.0, (k.height_px - 1) / 2.0])
+    offsets = np.asarray(params.horizontal_offsets_px, float)
+    # Points with a u + b v + c = offset, nearest to the image centre.
+    base = centre + (offsets - horizon.signed_distance_px(centre))[:, None] * normal
+    reach = float(k.width_px + k.height_px)
+    start, end = base - reach * along, base + reach * along
+    t0, t1 = _clip_segments(start, end, k.width_px, k.height_px)
+    delta = end - start
+    start, end = start + t0[:, None] * delta, start + t1[:, None] * delta
+    keep = (t1 > t0) & (np.abs(end - start).max(axis=1) >= params.min_line_length_px)
+    return start[keep], end[keep]
+
+
+def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = None) -> ScanGrid:
+    """The scan grid of one image of this camera pose (vectorised, no per-pixel loop)."""
+    params = params or ScanGridParameters()
+    k = camera.intrinsics
+    radial_start, radial_end, angles = _radial_segments(camera, params)
+    horizontal_start, horizontal_end = _horizontal_segments(camera, params)
+    start = np.concatenate([radial_start, horizontal_start])
+    end = np.concatenate([radial_end, horizontal_end])
+    kind = np.concatenate([np.full(len(radial_start), RADIAL, np.uint8),
+                           np.full(len(horizontal_start), HORIZONTAL, np.uint8)])
+    line_angle = np.concatenate([angles, np.full(len(horizontal_start), np.nan)])
+    span = np.abs(end - start).max(axis=1)
+    counts = (np.floor(span / params.sample_step_px) + 1).astype(np.int64)
+    line_start = np.zeros(len(counts) + 1, np.int64)
+    np.cumsum(counts, out=line_start[1:])
+    line = np.repeat(np.arange(len(counts)), counts)
+    index_in_line = np.arange(line_start[-1]) - line_start[line]
+    step = (end - start) / np.maximum(span, 1e-9)[:, None] * params.sample_step_px
+    pixels = start[line] + index_in_line[:, None] * step[line]
+    u = np.clip(np.rint(pixels[:, 0]), 0, k.width_px - 1).astype(np.int32)
+    v = np.clip(np.rint(pixels[:, 1]), 0, k.height_px - 1).astype(np.int32)
+    return ScanGrid(u, v, line_start, kind, line_angle, ground_points(camera, u, v),
+                    k.width_px, k.height_px)
+
+
+def ground_points(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
+    """(N, 2) ground point (camera model frame) of each pixel, NaN where its ray does not
+    go down to the ground."""
+    homography = camera.ground_to_image_homography()
+    inverse = np.linalg.inv(homography)
+    pixels = np.column_stack([u_px, v_px, np.ones(len(u_px))])
+    ground = pixels @ inverse.T
+    horizon = camera.horizon_line()
+    below = (horizon.signed_distance_px(pixels[:, :2]) > 0.0) if horizon is not None \
+        else np.full(len(u_px), camera.camera_to_field[2, 0] < 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        points = ground[:, :2] / ground[:, 2:3]
+    points[~below] = np.nan
+    return points
+
+
+def sample(image_bgr: np.ndarray, grid: ScanGrid) -> np.ndarray:
+    """(N, 3) uint8 colours of the grid's samples: the only pixels the vision reads."""
+    if image_bgr.shape[:2] != (grid.height_px, grid.width_px):
+        raise ValueError(f"image is {image_bgr.shape[1]}x{image_bgr.shape[0]}, "
+                         f"the grid {grid.width_px}x{grid.height_px}")
+    return image_bgr[grid.v_px, grid.u_px]

@@ -1,0 +1,119 @@
+"""Runs of one colour class along each scan line, and the field boundary.
+
+A segment is a maximal run of samples of the same class on one scan line (run-length
+coding, vectorised over all lines at once). The field boundary of a radial line is where
+its last field-coloured run of at least ``min_field_run`` samples ends: beyond it (the
+floor, walls, people) nothing is on the field, so the detectors ignore those samples.
+Robots and goals standing on the field do not cut a line short, since the carpet
+continues behind them. The boundary points of all radial lines, left to right, give the
+boundary in the image; its upper convex hull (as B-Human's field boundary) bridges
+gaps where objects hide the carpet's edge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_agent.vision.color_classifier import FIELD
+from robot_agent.vision.scan_grid import RADIAL, ScanGrid
+
+
+@dataclass(frozen=True)
+class Segments:
+    """Segment i covers samples ``start[i]:end[i]`` (global sample indices, end exclusive)
+    of scan line ``line[i]``; the pixels of its first and last sample are given."""
+
+    line: np.ndarray  # (S,) int64
+    start: np.ndarray  # (S,) int64
+    end: np.ndarray  # (S,) int64
+    cls: np.ndarray  # (S,) uint8
+    start_u_px: np.ndarray  # (S,) int32
+    start_v_px: np.ndarray
+    end_u_px: np.ndarray  # of the last sample (end - 1)
+    end_v_px: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.line)
+
+    @property
+    def length(self) -> np.ndarray:
+        return self.end - self.start
+
+
+def segments_from(grid: ScanGrid, classes: np.ndarray) -> Segments:
+    """Run-length segments of the classified samples along every scan line."""
+    classes = np.asarray(classes, np.uint8)
+    if len(classes) != grid.sample_count:
+        raise ValueError("one class per grid sample")
+    breaks = np.zeros(len(classes), bool)
+    if len(classes):
+        breaks[0] = True
+        breaks[1:] = classes[1:] != classes[:-1]
+    breaks[grid.line_start[:-1][np.diff(grid.line_start) > 0]] = True
+    start = np.flatnonzero(breaks)
+    end = np.append(start[1:], len(classes))
+    line = np.searchsorted(grid.line_start, start, side="right") - 1
+    last = end - 1
+    return Segments(line, start, end, classes[start], grid.u_px[start], grid.v_px[start],
+                    grid.u_px[last], grid.v_px[last])
+
+
+@dataclass(frozen=True)
+class FieldBoundary:
+    """Per scan line the global index of the last sample of its last long field run
+    (-1: none, and for horizontal lines); the boundary points in the image (left to
+    right) and their upper convex hull."""
+
+    last_field_sample: np.ndarray  # (L,) int64
+    points_px: np.ndarray  # (M, 2) float, one per radial line with a boundary
+    hull_px: np.ndarray  # (H, 2) upper convex hull of points_px, u ascending
+
+    def v_px_at(self, u_px) -> np.ndarray:
+        """Image row of the boundary (hull) at columns u, held constant beyond its ends;
+        -inf (no limit) when no boundary was found."""
+        u_px = np.asarray(u_px, float)
+        if len(self.hull_px) == 0:
+            return np.full(u_px.shape, -np.inf)
+        return np.interp(u_px, self.hull_px[:, 0], self.hull_px[:, 1])
+
+    def is_below(self, u_px, v_px) -> np.ndarray:
+        """True for pixels on the field side of the boundary."""
+        return np.asarray(v_px, float) >= self.v_px_at(u_px)
+
+
+def field_boundary(grid: ScanGrid, classes: np.ndarray, segments: Segments | None = None,
+                   min_field_run: int = 3) -> FieldBoundary:
+    """The field boundary of every radial line (see the module docstring)."""
+    if min_field_run < 1:
+        raise ValueError("min_field_run must be >= 1")
+    segments = segments if segments is not None else segments_from(grid, classes)
+    long_field = (segments.cls == FIELD) & (segments.length >= min_field_run) & (
+        grid.line_kind[segments.line] == RADIAL)
+    last = np.full(grid.line_count, -1, np.int64)
+    # Segments are in sample order, so the maximum per line is the last long field run.
+    np.maximum.at(last, segments.line[long_field], segments.end[long_field] - 1)
+    lines = np.flatnonzero(last >= 0)
+    points = np.column_stack([grid.u_px[last[lines]], grid.v_px[last[lines]]]).astype(float)
+    return FieldBoundary(last, points, _upper_hull(points))
+
+
+def _upper_hull(points_px: np.ndarray) -> np.ndarray:
+    """Upper convex hull (smallest v, image v points down) by the monotone chain; the
+    points are few (one per scan line), so a Python loop is fine."""
+    if len(points_px) < 3:
+        return points_px[np.argsort(points_px[:, 0], kind="stable")] if len(points_px) else \
+            np.empty((0, 2))
+    order = np.lexsort((points_px[:, 1], points_px[:, 0]))
+    hull: list[np.ndarray] = []
+    for point in points_px[order]:
+        while len(hull) >= 2:
+            (u1, v1), (u2, v2) = hull[-2], hull[-1]
+            # Keep a left turn in (u, -v): drop the middle point when it lies below the chord.
+            if (u2 - u1) * (point[1] - v1) - (v2 - v1) * (point[0] - u1) <= 0.0:
+                hull.pop()
+            else:
+                break
+        hull.append(point)
+    return np.array(hull)
