@@ -144,6 +144,30 @@ class HeadJointRequest(Representation):
     yaw_rad: float = 0.0
 
 
+class MotionSensorData(Representation):
+    """The robot's sensors as the motion cycle reads them (SensorFrame units), every tick."""
+
+    joint_angles_rad: tuple[float, ...] = ()  # SENSOR_JOINT_NAMES order; (): none
+    accelerometer_mps2: tuple[float, float, float] | None = None  # torso frame, +g up
+    gyro_radps: tuple[float, float, float] | None = None  # torso frame
+    fsr_left_kg: tuple[float, ...] = ()  # front-left, front-right, rear-left, rear-right
+    fsr_right_kg: tuple[float, ...] = ()
+
+
+class MotionEngineState(Representation):
+    """What the motion engine does this tick, beyond the kinematic body's WalkOutput."""
+
+    motion: str = "walk"  # walk, kick, special, transition, fallen
+    joints_rad: tuple[float, ...] = ()  # 26, nao_model.JOINT_NAMES order ((): none yet)
+    stiffness: tuple[float, ...] = ()  # 26, 0 .. 1
+    joint_targets_rad: tuple[float, ...] = ()  # 24, SENSOR_JOINT_NAMES order: for
+    # MotionOutput.joint_targets_rad (HeadYaw/HeadPitch are the engine's)
+    after_preview_robot: Pose2D = ZERO_POSE  # mm, rad: where the robot will be when a
+    # request made now takes effect (relative to the robot now; walk only, else zero)
+    special_action: str = ""
+    fallen: bool = False
+
+
 # --------------------------------------------------------------------------- cognition
 class GameState(Representation):
     """The game as this robot knows it from the game controller's packets."""

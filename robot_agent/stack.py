@@ -11,10 +11,21 @@ defaults. Same frames in, same outputs out: the only randomness is the generator
 Parameters: every module's block has defaults; one JSON object per robot overrides them,
 keyed by module name (plus ``PerceptOracle`` for the hardware layer)::
 
-    {"SimpleWalkProvider": {"max_forward_mmps": 200.0},
+    {"DortmundWalkProvider": {"walking": {"maxSpeedXForward": 0.2}},
      "PerceptOracle": {"ball": {"max_range_mm": 4000.0}}}
 
 Unknown blocks or keys are errors naming the file, the block and the key.
+
+The walk is the Dortmund motion engine (``robot_agent.motion_engine.provider``), chosen by
+the match's physics (:func:`motion_modules_for`): on the articulated robot (``dynamic``) the
+sensor variant closes its loops over the measured joints, FSRs and IMU, and its joint
+targets drive the body. On the kinematic body the engine runs open loop on its own plan
+(its planned torso motion moves the body): that body's sensors are synthesized (joint
+angles echo the commanded targets, the FSR load follows a fixed gait clock that is not
+the engine's step phase, the accelerometer shows the body's planar acceleration as tilt),
+so feeding them back would only inject made-up errors into the ZMP observer and the fall
+detection; the world's fall flag holds the motion while the world lays the body down and
+stands it up again.
 """
 
 from __future__ import annotations
@@ -56,7 +67,7 @@ from robot_agent.modules.motion.head_joint_request_provider import (
     HeadJointRequestProvider,
 )
 from robot_agent.modules.motion.motion_output_provider import MotionOutputProvider
-from robot_agent.modules.motion.walk_provider import SimpleWalkProvider
+from robot_agent.motion_engine.provider import DortmundWalkProvider, DortmundWalkSensorProvider
 from robot_agent.representations import (
     GameState,
     GcReturnOutput,
@@ -65,7 +76,9 @@ from robot_agent.representations import (
 )
 
 MOTION_MODULES: tuple[type[Module], ...] = (
-    SimpleWalkProvider, HeadJointRequestProvider, MotionOutputProvider)
+    DortmundWalkProvider, HeadJointRequestProvider, MotionOutputProvider)
+DYNAMIC_MOTION_MODULES: tuple[type[Module], ...] = (
+    DortmundWalkSensorProvider, HeadJointRequestProvider, MotionOutputProvider)
 COGNITION_MODULES: tuple[type[Module], ...] = (
     GameStateProvider, SelfLocator, BallModelProvider, TeammateDataProvider, BehaviourControl,
     TeamMessageProvider, GcReturnProvider)
@@ -78,6 +91,11 @@ class StackOutput(Struct, frozen=True):
     gc_return: bytes | None
     beliefs: RobotBeliefs | None  # cognition ticks only
     dropped: dict[str, int]  # cumulative malformed inputs: "game_controller", "team_message"
+
+
+def motion_modules_for(config: MatchConfig) -> tuple[type[Module], ...]:
+    """The motion cycle for the match's physics (see the module doc)."""
+    return DYNAMIC_MOTION_MODULES if config.physics == "dynamic" else MOTION_MODULES
 
 
 def load_parameter_file(path: str | Path) -> dict[str, Any]:
@@ -98,16 +116,19 @@ class RobotStack:
     def __init__(self, team: int, player: int, seed: int, config: MatchConfig,
                  parameters: Mapping[str, Mapping[str, Any]] | None = None,
                  parameter_file: str | Path | None = None,
-                 motion_modules: Sequence[type[Module]] = MOTION_MODULES,
+                 motion_modules: Sequence[type[Module]] | None = None,
                  cognition_modules: Sequence[type[Module]] = COGNITION_MODULES,
                  field: FieldDimensions = FIELD) -> None:
-        """``parameters`` (or the JSON ``parameter_file``) override module defaults."""
+        """``parameters`` (or the JSON ``parameter_file``) override module defaults;
+        ``motion_modules`` default to :func:`motion_modules_for` of the config."""
         if parameters is not None and parameter_file is not None:
             raise ValueError("give parameters or parameter_file, not both")
         source = "parameters"
         if parameter_file is not None:
             parameters, source = load_parameter_file(parameter_file), str(parameter_file)
         parameters = dict(parameters or {})
+        if motion_modules is None:
+            motion_modules = motion_modules_for(config)
         known = [cls.name() for cls in (*motion_modules, *cognition_modules)] + [ORACLE_BLOCK]
         unknown = sorted(set(parameters) - set(known))
         if unknown:

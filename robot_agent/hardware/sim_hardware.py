@@ -1,7 +1,9 @@
 """Simulated hardware layer: a SensorFrame in, the cycles' input representations out.
 
 This is the robot's NaoQi/LoLA-and-sockets layer in simulation. Every tick it provides
-FrameInfo and FallDownState; game-controller packets and team messages are buffered like
+FrameInfo, FallDownState and MotionSensorData (joint angles, IMU, FSRs as the frame
+carries them: measured on the articulated robot, synthesized on the kinematic one);
+game-controller packets and team messages are buffered like
 a socket and handed over on the next cognition tick. On cognition ticks it also renders
 the percepts (PerceptOracle) from the scene snapshot. It is the only code above the world
 that sees the snapshot; nothing it returns carries ground truth.
@@ -13,6 +15,7 @@ from typing import Any
 
 from match_runtime.messages import SensorFrame, TeamMessageDelivery
 from robot_agent.hardware.percept_oracle import PerceptOracle
+from robot_agent.motion_engine.provider import motion_sensor_data
 from robot_agent.representations import (
     BallPercepts,
     FallDownState,
@@ -20,6 +23,7 @@ from robot_agent.representations import (
     GameControllerPackets,
     GoalPostPercepts,
     LineCrossingPercepts,
+    MotionSensorData,
     ReceivedTeamMessages,
     RobotPercepts,
 )
@@ -29,7 +33,7 @@ _NO_PERCEPTS = (BallPercepts(), GoalPostPercepts(), LineCrossingPercepts(), Robo
 
 class SimHardware:
     # Provided on every tick, read by both cycles.
-    TICK_PROVIDES: tuple[type, ...] = (FrameInfo, FallDownState)
+    TICK_PROVIDES: tuple[type, ...] = (FrameInfo, FallDownState, MotionSensorData)
     # Provided on cognition ticks only.
     COGNITION_PROVIDES: tuple[type, ...] = (GameControllerPackets, ReceivedTeamMessages,
                                             BallPercepts, GoalPostPercepts, LineCrossingPercepts,
@@ -45,7 +49,7 @@ class SimHardware:
     def sense(self, frame: SensorFrame) -> tuple[Any, ...]:
         """The representations this frame provides (the cognition ones on cognition ticks)."""
         tick = (FrameInfo(tick=frame.tick, time_ms=frame.sim_time_ms),
-                self._down if frame.fallen else self._upright)
+                self._down if frame.fallen else self._upright, motion_sensor_data(frame))
         self._gc_packets.extend(frame.gc_packets)
         self._team_messages.extend(frame.team_messages)
         if not frame.cognition:

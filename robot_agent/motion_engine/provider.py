@@ -1,22 +1,25 @@
-"""DortmundWalkProvider: the motion engine as a motion-cycle module of the robot stack.
+"""DortmundWalkProvider: the motion engine as the motion-cycle walk of the robot stack.
 
-A drop-in replacement for ``SimpleWalkProvider`` (same REQUIRES core, same PROVIDES
-``WalkOutput`` and ``Odometry``), plus ``MotionEngineState`` (joint targets and stiffness
-for the articulated robot, the after-preview pose for behaviour, the active motion).
-``DortmundWalkSensorProvider`` is the same module reading the robot's sensors from a
-``MotionSensorData`` representation (build it from a SensorFrame with
-:func:`motion_sensor_data`): FSRs and measured joint angles feed the ZMP/IP observer,
-the gyro the GyroTilt PID, both through an inertial filter the fall detection.
+It provides ``WalkOutput`` and ``Odometry`` (the kinematic body's interfaces) plus
+``MotionEngineState`` (joint targets and stiffness for the articulated robot, the
+after-preview pose for behaviour, the active motion). ``DortmundWalkSensorProvider`` is
+the same module reading the robot's sensors from ``MotionSensorData`` (the hardware
+layer builds it every tick with :func:`motion_sensor_data`): FSRs and measured joint
+angles feed the ZMP/IP observer, the gyro the GyroTilt PID, both through an inertial
+filter the fall detection. The stack runs the sensor variant on the articulated robot
+(``physics: dynamic``) and the plain one on the kinematic body, whose sensors are
+synthesized (see ``robot_agent.stack``).
 
 * ``MotionRequest`` ``walk_speed`` / ``walk_to`` / ``stand`` drive the walking engine
   (mm and mm/s converted to m); ``walk_to`` takes a new target when the request object
-  changes, as SimpleWalkProvider does;
+  changes (a pose relative to the robot now, kept in the walking-engine frame);
 * ``kick``: the robot stops, then kicks once towards ``KickRequest.direction_robot_rad``
   from the ball of ``BallModel`` (re-armed when the kind changes); ``WalkOutput.kick`` is
   set on the tick the foot reaches the ball, with the requested ball speed (the kinematic
   world applies it there). The strike speed of the foot is the requested ball speed
   divided by ``ball_speed_per_foot_speed``;
-* ``FallDownState.fallen`` (the hardware's flag) stops all motion until it clears;
+* ``FallDownState.fallen`` (the hardware's flag) stops all motion until it clears; the
+  sensor variant with an IMU detects falls itself and stands up (its class doc);
 * ``WalkOutput.torso_delta_robot``: the planned body motion of the tick (the planned
   CoM's ground point and body yaw) in mm / rad; ``standing``: stable to stop.
 
@@ -47,40 +50,20 @@ from robot_agent.motion_engine.walking_engine import (
 )
 from robot_agent.motion_engine.zmp_controller import ZmpIpController
 from robot_agent.representations import (
-    ZERO_POSE,
     BallModel,
     FallDownState,
+    MotionEngineState,
     MotionRequest,
+    MotionSensorData,
     Odometry,
-    Representation,
     Speed2D,
     WalkOutput,
 )
 
+__all__ = ("DortmundWalkProvider", "DortmundWalkSensorProvider", "MotionEngineState",
+           "MotionSensorData", "build_selector", "motion_sensor_data")
+
 MM = 1000.0
-
-
-class MotionEngineState(Representation):
-    """What the motion engine does this tick, beyond the kinematic body's WalkOutput."""
-
-    motion: str = "walk"  # walk, kick, special, transition, fallen
-    joints_rad: tuple[float, ...] = ()  # 26, nao_model.JOINT_NAMES order ((): none yet)
-    stiffness: tuple[float, ...] = ()  # 26, 0 .. 1
-    joint_targets_rad: tuple[float, ...] = ()  # 24, SENSOR_JOINT_NAMES order: for
-    # MotionOutput.joint_targets_rad (HeadYaw/HeadPitch are the engine's, i.e. 0)
-    after_preview_robot: Pose2D = ZERO_POSE  # mm, rad: where a new request takes effect
-    special_action: str = ""
-    fallen: bool = False
-
-
-class MotionSensorData(Representation):
-    """The robot's sensors as the motion cycle reads them (SensorFrame units)."""
-
-    joint_angles_rad: tuple[float, ...] = ()  # SENSOR_JOINT_NAMES order; (): none
-    accelerometer_mps2: tuple[float, float, float] | None = None  # torso frame, +g up
-    gyro_radps: tuple[float, float, float] | None = None  # torso frame
-    fsr_left_kg: tuple[float, ...] = ()  # front-left, front-right, rear-left, rear-right
-    fsr_right_kg: tuple[float, ...] = ()
 
 
 def motion_sensor_data(frame: Any) -> MotionSensorData:
@@ -154,13 +137,18 @@ class DortmundWalkProvider(Module):
             bx, by = ball_model.position_robot_mm
             ball = (bx / MM, by / MM)
         frame = self.selector.tick(self._command, self._sensors(inputs), ball=ball,
-                                   fallen=inputs[FallDownState].fallen)
+                                   fallen=self._fall_flag(inputs))
         if self.debug_requested("frame"):
             self.debug("frame", frame)
         return self._outputs(frame)
 
     def _sensors(self, inputs: Inputs) -> WalkSensors:
         return NO_SENSORS
+
+    def _fall_flag(self, inputs: Inputs) -> bool:
+        """The hardware's fall flag: the selector holds all motion while it is set (the
+        kinematic world lays the body down and stands it up by itself)."""
+        return inputs[FallDownState].fallen
 
     def _to_command(self, request: MotionRequest) -> MotionCommand:
         if request.kind == "walk_speed":
@@ -199,7 +187,15 @@ class DortmundWalkProvider(Module):
 
 
 class DortmundWalkSensorProvider(DortmundWalkProvider):
-    """DortmundWalkProvider reading the robot's sensors (``MotionSensorData``)."""
+    """DortmundWalkProvider reading the robot's sensors (``MotionSensorData``).
+
+    With an IMU the selector detects falls itself (body roll/tilt from the inertial
+    filter) and plays the stand-up special action, front or back by the sign of the
+    tilt; the hardware's fall flag is then not passed on, since a flag the selector
+    cannot clear itself would hold the robot lying (an articulated body only gets up
+    by its own stand-up). Without an IMU reading the flag holds all motion as in
+    DortmundWalkProvider.
+    """
 
     REQUIRES = (*DortmundWalkProvider.REQUIRES, MotionSensorData)
 
@@ -212,3 +208,7 @@ class DortmundWalkSensorProvider(DortmundWalkProvider):
         return self.adapter(data.joint_angles_rad or None, nao.SENSOR_JOINT_NAMES,
                             data.accelerometer_mps2, data.gyro_radps,
                             data.fsr_left_kg or None, data.fsr_right_kg or None)
+
+    def _fall_flag(self, inputs: Inputs) -> bool:
+        return inputs[MotionSensorData].accelerometer_mps2 is None \
+            and inputs[FallDownState].fallen

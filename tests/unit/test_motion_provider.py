@@ -1,6 +1,7 @@
-"""DortmundWalkProvider: the motion engine as a stack module in place of SimpleWalkProvider
-(same interfaces), strict parameters, a closed kinematic loop walking to a ball, kicks
-and the hardware fall flag."""
+"""DortmundWalkProvider: the motion engine as the stack's walk: interfaces, strict
+parameters, a closed kinematic loop, kicks, the hardware fall flag and the sensor
+variant's own fall detection; MotionOutputProvider's joint targets and head joints; the
+stack's choice of the variant by the match's physics."""
 
 from __future__ import annotations
 
@@ -9,23 +10,36 @@ import math
 import pytest
 
 from match_runtime.config import COGNITION_EVERY_TICKS, MOTION_TICK_MS, MatchConfig
-from match_runtime.messages import KickRequest, Pose2D, SceneSnapshot, SensorFrame, Vec3
+from match_runtime.messages import (
+    KickRequest,
+    MotionOutput,
+    Pose2D,
+    SceneSnapshot,
+    SensorFrame,
+    Vec3,
+)
 from robot_agent.framework import Inputs, ModuleContext, ParameterError
 from robot_agent.geometry import compose
 from robot_agent.modules.motion.head_joint_request_provider import HeadJointRequestProvider
 from robot_agent.modules.motion.motion_output_provider import MotionOutputProvider
-from robot_agent.modules.motion.walk_provider import SimpleWalkProvider
 from robot_agent.motion_engine import nao_model as nao
-from robot_agent.motion_engine.provider import DortmundWalkProvider, MotionEngineState
+from robot_agent.motion_engine.provider import (
+    DortmundWalkProvider,
+    DortmundWalkSensorProvider,
+    motion_sensor_data,
+)
 from robot_agent.representations import (
     BallModel,
     FallDownState,
+    HeadJointRequest,
+    MotionEngineState,
     MotionRequest,
+    MotionSensorData,
     Odometry,
     Speed2D,
     WalkOutput,
 )
-from robot_agent.stack import RobotStack
+from robot_agent.stack import RobotStack, motion_modules_for
 
 CONTEXT = ModuleContext(team=1, player=2, config=MatchConfig())
 MOTION = (DortmundWalkProvider, HeadJointRequestProvider, MotionOutputProvider)
@@ -43,9 +57,9 @@ def _tick(module, request, fallen=False, ball=None):
     return module.provide(Inputs(board, DortmundWalkProvider.REQUIRES, "test"))
 
 
-def test_same_interfaces_as_the_simple_walk():
-    assert set(SimpleWalkProvider.PROVIDES) <= set(DortmundWalkProvider.PROVIDES)
-    assert set(SimpleWalkProvider.REQUIRES) <= set(DortmundWalkProvider.REQUIRES)
+def test_interfaces():
+    assert {WalkOutput, Odometry, MotionEngineState} == set(DortmundWalkProvider.PROVIDES)
+    assert set(DortmundWalkProvider.REQUIRES) < set(DortmundWalkSensorProvider.REQUIRES)
     walk, odometry, state = _tick(DortmundWalkProvider.create(CONTEXT), MotionRequest())
     assert type(walk) is WalkOutput and type(odometry) is Odometry
     assert type(state) is MotionEngineState and len(state.joints_rad) == nao.NUM_JOINTS
@@ -127,9 +141,9 @@ class _KinematicWorld:
         return math.hypot(self.ball[0] - self.pose.x_mm, self.ball[1] - self.pose.y_mm)
 
 
-def test_in_the_stack_the_robot_walks_the_kinematic_body_like_the_simple_walk():
-    """The stack with this module in place of SimpleWalkProvider runs, and the planned
-    motion drives a kinematic body straight as requested by a constant behaviour."""
+def test_in_the_stack_the_planned_motion_drives_the_kinematic_body():
+    """The stack with this module runs, and the planned motion drives a kinematic body
+    exactly as the robot's odometry integrates it."""
     stack = RobotStack(1, 2, seed=3, config=MatchConfig(), motion_modules=MOTION)
     assert stack.motion.order[0] == "DortmundWalkProvider"
     world = _KinematicWorld(Pose2D(0.0, 0.0, 0.0), (5000.0, 0.0))
@@ -141,3 +155,86 @@ def test_in_the_stack_the_robot_walks_the_kinematic_body_like_the_simple_walk():
     odometry = stack.representation(Odometry).pose_odometry
     assert world.pose.x_mm == pytest.approx(odometry.x_mm, abs=1e-6)
     assert world.pose.y_mm == pytest.approx(odometry.y_mm, abs=1e-6)
+
+
+def _frame(accelerometer=None, fallen=False, joints=()) -> SensorFrame:
+    return SensorFrame(tick=0, sim_time_ms=0, cognition=False, fallen=fallen, team_messages=[],
+                       gc_packets=[], snapshot=None, joint_angles_rad=list(joints),
+                       accelerometer_mps2=None if accelerometer is None else Vec3(*accelerometer),
+                       gyro_radps=None if accelerometer is None else Vec3(0.0, 0.0, 0.0))
+
+
+def _sensor_tick(module, request, data: MotionSensorData, fallen: bool):
+    board = {MotionRequest: request, FallDownState: FallDownState(fallen=fallen),
+             BallModel: BallModel(), MotionSensorData: data}
+    return module.provide(Inputs(board, DortmundWalkSensorProvider.REQUIRES, "test"))
+
+
+def test_with_an_imu_a_fallen_robot_stands_up_front_or_back_by_the_tilt():
+    """The world's flag is set while the articulated robot lies: the engine detects the
+    fall from the IMU itself, plays the matching stand-up and hands over to the walk."""
+    for gravity_x, action in ((-9.81, "stand_up_front"), (9.81, "stand_up_back")):
+        module = DortmundWalkSensorProvider.create(CONTEXT)
+        upright = motion_sensor_data(_frame((0.0, 0.0, 9.81)))
+        for _ in range(100):
+            _sensor_tick(module, MotionRequest(), upright, fallen=False)
+        lying = motion_sensor_data(_frame((gravity_x, 0.0, 0.0), fallen=True))
+        played = []
+        for _ in range(200):
+            _, _, state = _sensor_tick(module, MotionRequest(), lying, fallen=True)
+            played.append(state.special_action)
+        assert played[0] == ""  # settling first
+        assert set(played) == {"", action}
+        for _ in range(500):  # the stand-up plays to its end once the robot is upright
+            _, _, state = _sensor_tick(module, MotionRequest(), upright, fallen=False)
+        assert state.motion == "walk" and not state.fallen
+
+
+def test_without_an_imu_the_sensor_variant_holds_on_the_hardware_flag():
+    module = DortmundWalkSensorProvider.create(CONTEXT)
+    for _ in range(300):
+        walk, _, state = _sensor_tick(module, MotionRequest(), MotionSensorData(), fallen=True)
+        assert state.motion == "fallen" and state.special_action == ""
+    for _ in range(60):
+        _, _, state = _sensor_tick(module, MotionRequest(), MotionSensorData(), fallen=False)
+    assert state.motion == "walk"
+
+
+def _output(motion: str, head_yaw: float = 0.4) -> MotionOutput:
+    targets = tuple(float(i) / 10.0 for i in range(len(nao.SENSOR_JOINT_NAMES)))
+    board = {WalkOutput: WalkOutput(torso_delta_robot=Pose2D(2.0, 0.0, 0.01)),
+             HeadJointRequest: HeadJointRequest(yaw_rad=head_yaw),
+             MotionEngineState: MotionEngineState(motion=motion, joint_targets_rad=targets)}
+    return MotionOutputProvider.create(CONTEXT).provide(
+        Inputs(board, MotionOutputProvider.REQUIRES, "test"))
+
+
+def test_motion_output_carries_the_joint_targets_with_the_requested_head():
+    yaw, pitch = nao.SENSOR_JOINT_NAMES.index("HeadYaw"), nao.SENSOR_JOINT_NAMES.index("HeadPitch")
+    walking = _output("walk")
+    assert walking.torso_delta_robot == Pose2D(2.0, 0.0, 0.01)
+    assert len(walking.joint_targets_rad) == 24
+    assert walking.joint_targets_rad[yaw] == walking.head_yaw_rad == 0.4
+    assert walking.joint_targets_rad[pitch] == walking.head_pitch_rad == 0.0
+    assert walking.joint_targets_rad[5] == pytest.approx(0.5)  # the engine's other joints
+    standing_up = _output("special")  # the stand-up moves the head itself
+    assert standing_up.joint_targets_rad[yaw] == standing_up.head_yaw_rad == pytest.approx(0.0)
+    assert standing_up.joint_targets_rad[pitch] == standing_up.head_pitch_rad == pytest.approx(0.1)
+    board = {WalkOutput: WalkOutput(), HeadJointRequest: HeadJointRequest(yaw_rad=0.4),
+             MotionEngineState: MotionEngineState()}
+    none = MotionOutputProvider.create(CONTEXT).provide(
+        Inputs(board, MotionOutputProvider.REQUIRES, "test"))
+    assert none.joint_targets_rad is None and none.head_yaw_rad == 0.4
+
+
+def test_the_stack_walks_with_sensors_on_the_articulated_robot_only():
+    kinematic = RobotStack(1, 2, seed=1, config=MatchConfig())
+    dynamic = RobotStack(1, 2, seed=1, config=MatchConfig(physics="dynamic"))
+    assert kinematic.motion.order[0] == "DortmundWalkProvider"
+    assert dynamic.motion.order[0] == "DortmundWalkSensorProvider"
+    assert motion_modules_for(MatchConfig(physics="dynamic"))[0] is DortmundWalkSensorProvider
+    frame = _frame((0.0, 0.0, 9.81), joints=[0.1] * 24)
+    out = dynamic.tick(frame)
+    assert dynamic.representation(MotionSensorData).joint_angles_rad == (0.1,) * 24
+    assert len(out.motion.joint_targets_rad) == 24
+    assert len(kinematic.tick(frame).motion.joint_targets_rad) == 24

@@ -10,12 +10,13 @@ from match_runtime.config import MatchConfig
 from match_runtime.field import FIELD, kickoff_pose
 from match_runtime.messages import Pose2D
 from robot_agent.framework import Inputs, ModuleContext
-from robot_agent.geometry import compose, to_local
+from robot_agent.geometry import compose, pose_to_local, to_local
 from robot_agent.modules.cognition.behaviour_control import BehaviourControl
 from robot_agent.representations import (
     BallModel,
     FrameInfo,
     GameState,
+    MotionEngineState,
     MotionRequest,
     RobotPose,
     Teammate,
@@ -38,12 +39,12 @@ def _ball(pose: Pose2D, field_xy: tuple[float, float] | None, age_ms: int = 0) -
 
 def _decide(behaviour: BehaviourControl, pose: Pose2D, ball_xy=None, state: str = "playing",
             teammates=(), time_ms: int = 10_000, penalty: int = 0, ball_age_ms: int = 0,
-            kicking_team: int = 0):
+            kicking_team: int = 0, engine: MotionEngineState = MotionEngineState()):
     board = {GameState: GameState(state=state, penalty=penalty, kicking_team=kicking_team),
              RobotPose: RobotPose(pose_field=pose, quality=0.9),
              BallModel: _ball(pose, ball_xy, ball_age_ms),
              TeammateData: TeammateData(teammates=tuple(teammates)),
-             FrameInfo: FrameInfo(time_ms=time_ms)}
+             FrameInfo: FrameInfo(time_ms=time_ms), MotionEngineState: engine}
     return behaviour.provide(Inputs(board, BehaviourControl.REQUIRES, "test"))
 
 
@@ -78,6 +79,23 @@ def test_ready_walks_to_the_kickoff_pose_then_stands():
     assert request.kind == "stand"
 
 
+def _walk_ends_at(pose: Pose2D, target: Pose2D) -> MotionEngineState:
+    """The engine's state when the walk will have brought the robot to ``target``."""
+    return MotionEngineState(after_preview_robot=pose_to_local(pose, target))
+
+
+def test_stands_when_the_walk_will_end_at_the_target_not_when_passing_it():
+    behaviour = _behaviour(player=4)
+    target = kickoff_pose(1, 4, kicking_team=1)
+    short = Pose2D(target.x_mm - 400.0, target.y_mm, target.theta_rad)  # 1 s of walk left
+    request, _ = _decide(behaviour, short, state="ready", kicking_team=1,
+                         engine=_walk_ends_at(short, target))
+    assert request.kind == "stand"
+    passing = MotionEngineState(after_preview_robot=Pose2D(400.0, 0.0, 0.0))  # walks on
+    request, _ = _decide(behaviour, target, state="ready", kicking_team=1, engine=passing)
+    assert request.kind == "walk_to"
+
+
 def test_keeper_guards_the_goal_facing_the_ball():
     pose = Pose2D(-4150.0, 400.0, 0.0)  # close to its spot: turns to its final heading
     request, beliefs = _decide(_behaviour(player=1), pose, (-2000.0, 1200.0))
@@ -88,25 +106,55 @@ def test_keeper_guards_the_goal_facing_the_ball():
     assert beliefs.role == "keeper"
 
 
-def test_striker_approaches_the_point_behind_the_ball():
+def _kick_pose(ball, foot: float = 1.0) -> Pose2D:
+    """The pose with the ball 155 mm ahead and 60 mm to the ``foot`` side, facing the goal."""
+    heading = math.atan2(OPPONENT_GOAL[1] - ball[1], OPPONENT_GOAL[0] - ball[0])
+    c, s = math.cos(heading), math.sin(heading)
+    return Pose2D(ball[0] - 155.0 * c + foot * 60.0 * s, ball[1] - 155.0 * s - foot * 60.0 * c,
+                  heading)
+
+
+def test_striker_approaches_the_kick_pose_behind_the_ball():
     pose = Pose2D(-2000.0, -1500.0, 0.0)
     ball = (0.0, 0.0)
     request, beliefs = _decide(_behaviour(), pose, ball)
     target = _target_field(pose, request)
-    assert (target.x_mm, target.y_mm) == pytest.approx((-250.0, 0.0))  # behind, on the goal line
+    # behind the ball on the goal line, the ball before the left foot (robot right of it)
+    assert (target.x_mm, target.y_mm) == pytest.approx((-155.0, -60.0))
     assert beliefs.role == "striker"
     assert request.head_yaw_rad == pytest.approx(math.atan2(1500.0, 2000.0))  # looks at the ball
 
 
-def test_aligned_striker_pushes_the_ball_towards_the_goal():
+def test_striker_kicks_towards_the_goal_when_the_walk_ends_at_the_kick_pose():
     ball = (1000.0, 500.0)
-    heading = math.atan2(OPPONENT_GOAL[1] - ball[1], OPPONENT_GOAL[0] - ball[0])
-    pose = Pose2D(ball[0] - 250.0 * math.cos(heading), ball[1] - 250.0 * math.sin(heading), heading)
-    request, _ = _decide(_behaviour(), pose, ball)
-    target = _target_field(pose, request)
-    beyond = (ball[0] + 500.0 * math.cos(heading), ball[1] + 500.0 * math.sin(heading))
-    assert (target.x_mm, target.y_mm) == pytest.approx(beyond)
-    assert target.theta_rad == pytest.approx(heading)
+    kick_pose = _kick_pose(ball)
+    heading = kick_pose.theta_rad
+    behaviour = _behaviour()
+    request, _ = _decide(behaviour, kick_pose, ball)
+    assert request.kind == "kick" and behaviour.decision == "kick"
+    assert request.kick.direction_robot_rad == pytest.approx(0.0, abs=1e-9)
+    assert request.kick.speed_mmps > 1000.0
+    # 300 mm short, still walking: kicks if the walk will end at the kick pose ...
+    short = Pose2D(kick_pose.x_mm - 300.0 * math.cos(heading),
+                   kick_pose.y_mm - 300.0 * math.sin(heading), heading)
+    request, _ = _decide(_behaviour(), short, ball, engine=_walk_ends_at(short, kick_pose))
+    assert request.kind == "kick"
+    # ... and keeps walking to it when it will stop short of it
+    request, _ = _decide(_behaviour(), short, ball, engine=_walk_ends_at(short, short))
+    target = _target_field(short, request)
+    assert (target.x_mm, target.y_mm) == pytest.approx((kick_pose.x_mm, kick_pose.y_mm))
+
+
+def test_after_the_engine_kicked_the_request_leaves_the_kick_once_to_re_arm_it():
+    ball = (1000.0, 500.0)
+    kick_pose = _kick_pose(ball)
+    behaviour = _behaviour()
+    assert _decide(behaviour, kick_pose, ball)[0].kind == "kick"
+    kicking = MotionEngineState(motion="kick")
+    assert _decide(behaviour, kick_pose, ball, engine=kicking)[0].kind == "kick"
+    request, _ = _decide(behaviour, kick_pose, ball)  # walking again, the ball still there
+    assert request.kind == "walk_to" and behaviour.decision == "kicked"
+    assert _decide(behaviour, kick_pose, ball)[0].kind == "kick"  # the next kick
 
 
 def test_striker_in_front_of_the_ball_walks_around_it():
@@ -140,7 +188,7 @@ def test_teammates_ball_is_used_when_the_own_is_lost():
     request, beliefs = _decide(_behaviour(), pose, None, teammates=[mate])
     assert beliefs.role == "striker" and beliefs.ball_field_mm is None
     target = _target_field(pose, request)
-    assert (target.x_mm, target.y_mm) == pytest.approx((750.0, 0.0))
+    assert (target.x_mm, target.y_mm) == pytest.approx((845.0, -60.0))  # kick pose
     assert request.head_yaw_rad == pytest.approx(0.0)  # looks towards the team ball
 
 
@@ -172,4 +220,4 @@ def test_team_two_attacks_minus_x():
     pose = Pose2D(2000.0, 0.0, math.pi)
     request, _ = _decide(_behaviour(team=2), pose, (0.0, 0.0))
     target = _target_field(pose, request)
-    assert (target.x_mm, target.y_mm) == pytest.approx((250.0, 0.0))
+    assert (target.x_mm, target.y_mm) == pytest.approx((155.0, 60.0))  # left foot, facing -x

@@ -206,11 +206,11 @@ def test_parameters_are_strict_and_name_module_and_file(overrides, fragment):
 
 def test_stack_parameter_file_is_strict(tmp_path):
     good = tmp_path / "good.json"
-    good.write_text(json.dumps({"SimpleWalkProvider": {"max_forward_mmps": 200.0},
+    good.write_text(json.dumps({"DortmundWalkProvider": {"walking": {"maxSpeedXForward": 0.2}},
                                 "PerceptOracle": {"ball": {"max_range_mm": 3000.0}}}))
     stack = RobotStack(1, 2, 1, MatchConfig(), parameter_file=good)
-    walk = next(m for m in stack.motion.modules if m.name() == "SimpleWalkProvider")
-    assert walk.params.max_forward_mmps == 200.0
+    walk = next(m for m in stack.motion.modules if m.name() == "DortmundWalkProvider")
+    assert walk.selector.walking.params.max_speed_x_forward == 0.2
     assert stack.hardware.oracle.params.ball.max_range_mm == 3000.0
     assert stack.hardware.oracle.params.ball.min_range_mm == 0.0  # other ball defaults kept
 

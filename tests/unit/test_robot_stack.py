@@ -1,5 +1,6 @@
-"""RobotStack: outputs per tick, determinism, dropped counts, and a closed loop in a tiny
-pure 2D world in which the robot, in Playing, walks to a ball 2 m away and touches it."""
+"""RobotStack: outputs per tick, determinism, dropped counts, and closed loops in a tiny
+pure 2D world in which the robot, in Playing, walks to a ball 2 m away and touches it,
+and kicks a ball into the opponent goal."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from match_runtime.messages import (
     Vec3,
 )
 from robot_agent.framework import Inputs, Module, SchedulerError
-from robot_agent.geometry import compose, to_local, to_parent
+from robot_agent.geometry import compose, to_local
 from robot_agent.hardware.sensor_frames import merge_skipped_frames
 from robot_agent.modules.cognition.behaviour_control import BehaviourControl
 from robot_agent.representations import MotionRequest, Odometry, RobotPose, Speed2D
@@ -97,7 +98,7 @@ def test_outputs_per_tick_and_cycle():
     assert beliefs.pose_field.x_mm == pytest.approx(sideline_pose(1, 2).x_mm, abs=100.0)
     assert outputs[-1].dropped == {"game_controller": 0, "team_message": 0}
     timings = stack.timings()
-    assert set(timings["motion"]) == {"SimpleWalkProvider", "HeadJointRequestProvider",
+    assert set(timings["motion"]) == {"DortmundWalkProvider", "HeadJointRequestProvider",
                                       "MotionOutputProvider"}
     assert timings["cognition"]["SelfLocator"].runs == 20
 
@@ -137,39 +138,59 @@ def test_cross_cycle_representations_start_at_defaults():
     assert stack.tick(motion_only).motion.torso_delta_robot == Pose2D(0.0, 0.0, 0.0)
 
 
-def test_closed_loop_walks_to_a_ball_two_metres_away_and_touches_it():
+def test_closed_loop_walks_to_a_ball_two_metres_away_and_kicks_it():
     start = sideline_pose(1, 2)  # (-3100, -3000), facing into the field
     ball = (start.x_mm + 1400.0, start.y_mm + 1400.0)  # 1.98 m away, 45 deg to the right
     world = TinyWorld(start, ball, translation_scale=1.04)  # the body walks 4 % further than planned
     stack = RobotStack(1, 2, seed=3, config=CONFIG)
     assert world.ball_distance() == pytest.approx(1980.0, abs=10.0)
-    touched_at_s = None
+    kicked_at_s = None
     for _ in range(round(30_000 / MOTION_TICK_MS)):
         out = stack.tick(world.frame())
         world.apply(out.motion)
-        if world.ball_distance() <= TOUCH_MM:
-            touched_at_s = world.tick * MOTION_TICK_MS / 1000.0
+        if out.motion.kick is not None:
+            kicked_at_s = world.tick * MOTION_TICK_MS / 1000.0
             break
-    assert touched_at_s is not None, f"ball not reached: {world.ball_distance():.0f} mm left"
-    assert touched_at_s < 20.0
+    assert kicked_at_s is not None, f"no kick: {world.ball_distance():.0f} mm left"
+    assert kicked_at_s < 20.0
+    x, y = to_local(world.pose, *world.ball)  # the ball before one foot
+    assert 100.0 < x < TOUCH_MM and 20.0 < abs(y) < 120.0
+    assert abs(out.motion.kick.direction_robot_rad) < 0.3  # towards the opponent goal
 
 
-class PushWorld(TinyWorld):
-    """TinyWorld in which the robot's front pushes the ball (no rolling)."""
+class KickWorld(TinyWorld):
+    """TinyWorld in which a kick sets the ball rolling (constant deceleration) when the
+    ball is in the reach box before the robot, as the kinematic world does."""
 
-    FRONT_MM = 160.0
-    HALF_WIDTH_MM = 110.0
+    REACH_X_MM = (100.0, 250.0)
+    HALF_WIDTH_MM = 150.0
+    DECEL_MMPS2 = 500.0
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.velocity = (0.0, 0.0)
+        self.kicks = 0
 
     def apply(self, motion: MotionOutput) -> None:
         super().apply(motion)
         x, y = to_local(self.pose, *self.ball)
-        if 0.0 < x < self.FRONT_MM and abs(y) < self.HALF_WIDTH_MM:
-            self.ball = to_parent(self.pose, self.FRONT_MM, y)
+        if motion.kick is not None and self.REACH_X_MM[0] <= x <= self.REACH_X_MM[1] \
+                and abs(y) <= self.HALF_WIDTH_MM:
+            direction = self.pose.theta_rad + motion.kick.direction_robot_rad
+            speed = motion.kick.speed_mmps
+            self.velocity = (speed * math.cos(direction), speed * math.sin(direction))
+            self.kicks += 1
+        dt = MOTION_TICK_MS / 1000.0
+        speed = math.hypot(*self.velocity)
+        if speed > 0.0:
+            scale = max(0.0, speed - self.DECEL_MMPS2 * dt) / speed
+            self.velocity = (self.velocity[0] * scale, self.velocity[1] * scale)
+            self.ball = (self.ball[0] + self.velocity[0] * dt, self.ball[1] + self.velocity[1] * dt)
 
 
-def test_closed_loop_pushes_the_ball_into_the_opponent_goal():
+def test_closed_loop_kicks_the_ball_into_the_opponent_goal():
     start = Pose2D(-3000.0, -1000.0, 0.0)
-    world = PushWorld(start, (-1500.0, 0.0), translation_scale=1.04)
+    world = KickWorld(start, (-1500.0, 0.0), translation_scale=1.04)
     stack = RobotStack(1, 2, seed=1, config=CONFIG,
                        parameters={"SelfLocator": {"start_pose_field": [-3000.0, -1000.0, 0.0]}})
     for _ in range(round(60_000 / MOTION_TICK_MS)):
@@ -178,6 +199,7 @@ def test_closed_loop_pushes_the_ball_into_the_opponent_goal():
             break
     assert world.ball[0] > FIELD.half_length_mm, f"ball stopped at {world.ball}"
     assert abs(world.ball[1]) < FIELD.goal_inner_width_mm / 2  # between the posts
+    assert 1 <= world.kicks <= 4  # kicked, not pushed
 
 
 def test_merge_skipped_frames_keeps_every_packet_and_the_newest_snapshot():
@@ -208,9 +230,9 @@ def test_modules_are_replaced_behind_the_same_interfaces():
     modules = tuple(SpinBehaviour if cls is BehaviourControl else cls for cls in COGNITION_MODULES)
     stack = RobotStack(1, 2, seed=1, config=CONFIG, cognition_modules=modules,
                        parameters={"SpinBehaviour": {}})
-    outputs = _run(stack, TinyWorld(sideline_pose(1, 2), (0.0, 0.0)), 60)
-    assert outputs[-1].motion.torso_delta_robot.theta_rad > 0.0
-    assert outputs[-3].beliefs.role == "spinner"
+    outputs = _run(stack, TinyWorld(sideline_pose(1, 2), (0.0, 0.0)), 200)  # 1 s preview
+    assert sum(out.motion.torso_delta_robot.theta_rad for out in outputs[-50:]) > 0.1
+    assert outputs[-2].beliefs.role == "spinner"
     without = tuple(cls for cls in COGNITION_MODULES if cls is not BehaviourControl)
     with pytest.raises(SchedulerError, match="requires RobotBeliefs"):
         RobotStack(1, 2, seed=1, config=CONFIG, cognition_modules=without)

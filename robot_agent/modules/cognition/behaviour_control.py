@@ -3,12 +3,20 @@
 Initial, Set, Finished, Standby or penalized: stand. Ready: walk to the kick-off pose.
 Playing: player 1 keeps goal, between the ball and the goal centre, facing the ball;
 of the others, the one closest to the ball (by its own estimate and its teammates'
-messages, with hysteresis) is the striker: it walks to a point behind the ball on the
-line from the opponent goal through the ball, then walks through the ball towards the
-goal, pushing it. The others keep a supporting position behind the ball. Without any
-ball knowledge the striker stands while the head scans, then turns on the spot.
-Only the robot's beliefs are used (RobotPose, BallModel, TeammateData), never truth.
-Provides the MotionRequest and the RobotBeliefs the stack publishes.
+messages, with hysteresis) is the striker: it walks to the kick pose behind the ball
+(the ball before one foot, facing along the line from the ball to the opponent goal),
+passing the ball at the side when it is in front of it, and kicks towards the goal. The
+others keep a supporting position behind the ball. Without any ball knowledge the
+striker stands while the head scans, then turns on the spot.
+
+The walk takes a request about 1 s late (the motion engine's preview), so decisions that
+end a walk use the pose the robot will have then (``MotionEngineState.after_preview_robot``
+composed onto the believed pose): stand when that pose is at the target, kick when it is
+at the kick pose (the engine stops, then kicks once; the kick re-arms when the engine is
+back in the walk). Walk targets stay poses relative to the robot now.
+Only the robot's beliefs are used (RobotPose, BallModel, TeammateData, and what its own
+motion engine plans), never truth. Provides the MotionRequest and the RobotBeliefs the
+stack publishes.
 """
 
 from __future__ import annotations
@@ -18,13 +26,14 @@ import math
 from msgspec import Struct
 
 from match_runtime.field import attack_direction, kickoff_pose
-from match_runtime.messages import Pose2D, RobotBeliefs
+from match_runtime.messages import KickRequest, Pose2D, RobotBeliefs
 from robot_agent.framework import Inputs, Module, ModuleContext
-from robot_agent.geometry import pose_to_local, to_local, wrap_angle
+from robot_agent.geometry import compose, pose_to_local, to_local, to_parent, wrap_angle
 from robot_agent.representations import (
     BallModel,
     FrameInfo,
     GameState,
+    MotionEngineState,
     MotionRequest,
     RobotPose,
     Speed2D,
@@ -40,12 +49,14 @@ class BehaviourParameters(Struct, frozen=True, forbid_unknown_fields=True):
     teammate_timeout_ms: int = 3000  # a teammate silent for longer is not considered
     teammate_ball_max_age_ms: int = 3000  # at our time: age at sending + time since
     striker_hysteresis_mm: float = 300.0  # the current striker counts as this much closer
-    behind_ball_mm: float = 250.0  # approach point behind the ball
-    aligned_lateral_mm: float = 100.0  # push when this close to the goal-ball line ...
-    aligned_angle_rad: float = 0.3  # ... facing the goal this well ...
-    aligned_behind_mm: float = 450.0  # ... and at most this far behind the ball
-    keep_pushing_factor: float = 2.0  # tolerances grow by this while pushing
-    push_through_mm: float = 500.0  # target beyond the ball while pushing
+    behind_ball_mm: float = 400.0  # detour point half this far behind the ball
+    kick_ball_x_mm: float = 155.0  # kick pose: the ball this far ahead (robot frame) ...
+    kick_ball_y_mm: float = 60.0  # ... and this far to the side, before the kicking foot
+    kick_tolerance_x_mm: float = 40.0  # kick when the after-preview pose is this close
+    kick_tolerance_y_mm: float = 30.0  # to the kick pose ...
+    kick_tolerance_rad: float = 0.2  # ... and faces the goal this well
+    keep_kicking_factor: float = 2.0  # tolerances grow by this once the kick is requested
+    kick_speed_mmps: float = 2500.0  # requested ball speed
     avoid_ball_lateral_mm: float = 350.0  # detour beside the ball when in front of it
     face_target_distance_mm: float = 600.0  # further away: walk facing the target point
     position_tolerance_mm: float = 80.0  # ready / support / keeper: stand when this close
@@ -68,7 +79,7 @@ class BehaviourParameters(Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class BehaviourControl(Module):
-    REQUIRES = (GameState, RobotPose, BallModel, TeammateData, FrameInfo)
+    REQUIRES = (GameState, RobotPose, BallModel, TeammateData, FrameInfo, MotionEngineState)
     PROVIDES = (MotionRequest, RobotBeliefs)
     Parameters = BehaviourParameters
     DEBUG_OUTPUTS = ("decision",)
@@ -80,26 +91,29 @@ class BehaviourControl(Module):
         self.opponent_goal = (self.attack * field.half_length_mm, 0.0)
         self.own_goal = (-self.attack * field.half_length_mm, 0.0)
         self.striker = False
-        self.pushing = False
+        self.kicking = False  # the kick is requested
+        self._kick_seen = False  # the engine has been kicking since the request
         self.decision = ""
         self._search_since_ms: int | None = None
+        self._engine = MotionEngineState()
 
     def provide(self, inputs: Inputs) -> tuple[MotionRequest, RobotBeliefs]:
         game = inputs[GameState]
         pose = inputs[RobotPose]
         ball = inputs[BallModel]
         now = inputs[FrameInfo].time_ms
+        self._engine = inputs[MotionEngineState]
         role: str | None = None
         if game.penalized or game.state in ("initial", "set", "finished", "standby"):
             self.decision = "penalized" if game.penalized else game.state
             request = _STAND
-            self.striker = self.pushing = False
+            self.striker = self.kicking = False
         elif game.state == "ready":
             self.decision = "ready"
             target = kickoff_pose(self.context.team, self.context.player, game.kicking_team,
                                   self.context.field)
             request = self._walk_to(pose.pose_field, target, stop_when_close=True)
-            self.striker = self.pushing = False
+            self.striker = self.kicking = False
         else:
             role, request = self._playing(pose.pose_field, ball, inputs[TeammateData], now)
         request = _with_head(request, self._head_yaw(pose.pose_field, ball, inputs[TeammateData], now))
@@ -120,11 +134,11 @@ class BehaviourControl(Module):
             return "keeper", self._keeper(pose, ball_field)
         self.striker = self._is_striker(pose, ball, team, now, ball_field)
         if not self.striker:
-            self.pushing = False
+            self.kicking = False
             self.decision = "support"
             return "supporter", self._support(pose, ball_field)
         if ball_field is None:
-            self.pushing = False
+            self.kicking = False
             return "striker", self._search(ball, now)
         self._search_since_ms = None
         return "striker", self._strike(pose, ball_field)
@@ -190,24 +204,49 @@ class BehaviourControl(Module):
         rx, ry = pose.x_mm - ball[0], pose.y_mm - ball[1]
         along = rx * dx + ry * dy  # < 0: behind the ball
         lateral = -rx * dy + ry * dx
-        scale = p.keep_pushing_factor if self.pushing else 1.0
-        aligned = (-p.aligned_behind_mm * scale <= along <= 0.0
-                   and abs(lateral) <= p.aligned_lateral_mm * scale
-                   and abs(wrap_angle(pose.theta_rad - heading)) <= p.aligned_angle_rad * scale)
-        self.pushing = aligned
-        if aligned:
-            self.decision = "push"
-            target = Pose2D(ball[0] + dx * p.push_through_mm, ball[1] + dy * p.push_through_mm, heading)
-            return MotionRequest(kind="walk_to", target_robot=pose_to_local(pose, target))
-        if along > -p.behind_ball_mm / 2.0 and abs(lateral) < p.avoid_ball_lateral_mm:
+        if along > -p.kick_ball_x_mm / 2.0 and abs(lateral) < p.avoid_ball_lateral_mm \
+                and not self.kicking:
             self.decision = "around"  # in front of or beside the ball: pass it at the side
             side = 1.0 if lateral >= 0.0 else -1.0
             x = ball[0] - dy * side * p.avoid_ball_lateral_mm - dx * p.behind_ball_mm / 2.0
             y = ball[1] + dx * side * p.avoid_ball_lateral_mm - dy * p.behind_ball_mm / 2.0
             return self._walk_to(pose, Pose2D(x, y, heading))
-        self.decision = "approach"
-        target = Pose2D(ball[0] - dx * p.behind_ball_mm, ball[1] - dy * p.behind_ball_mm, heading)
-        return self._walk_to(pose, target)
+        # The ball before the foot on the robot's side of the goal line (left foot: ball
+        # to the left of the robot, the robot right of the line).
+        foot = 1.0 if lateral <= 0.0 else -1.0
+        kick_pose = Pose2D(*to_parent(Pose2D(ball[0], ball[1], heading),
+                                      -p.kick_ball_x_mm, -foot * p.kick_ball_y_mm), heading)
+        if self._kick_finished():
+            self.kicking = False  # leave the kick for one cycle: the engine re-arms it
+            self.decision = "kicked"
+            return self._walk_to(pose, kick_pose)
+        scale = p.keep_kicking_factor if self.kicking else 1.0
+        predicted = self._after_preview(pose)
+        error = pose_to_local(kick_pose, predicted)
+        self.kicking = (abs(error.x_mm) <= p.kick_tolerance_x_mm * scale
+                        and abs(error.y_mm) <= p.kick_tolerance_y_mm * scale
+                        and abs(error.theta_rad) <= p.kick_tolerance_rad * scale)
+        if not self.kicking:
+            self._kick_seen = False
+            self.decision = "approach"
+            return self._walk_to(pose, kick_pose)
+        self.decision = "kick"
+        return MotionRequest(kind="kick", kick=KickRequest(
+            wrap_angle(heading - predicted.theta_rad), p.kick_speed_mmps))
+
+    def _kick_finished(self) -> bool:
+        """The engine has kicked since the kick was requested and is walking again."""
+        if self.kicking and self._engine.motion == "kick":
+            self._kick_seen = True
+            return False
+        finished = self.kicking and self._kick_seen
+        if finished:
+            self._kick_seen = False
+        return finished
+
+    def _after_preview(self, pose: Pose2D) -> Pose2D:
+        """Where the robot will be when a request made now takes effect (field frame)."""
+        return compose(pose, self._engine.after_preview_robot)
 
     def _keeper(self, pose: Pose2D, ball: tuple[float, float] | None) -> MotionRequest:
         field = self.context.field
@@ -238,12 +277,17 @@ class BehaviourControl(Module):
 
     # ----------------------------------------------------------------------- helpers
     def _walk_to(self, pose: Pose2D, target: Pose2D, stop_when_close: bool = False) -> MotionRequest:
-        """walk_to the field pose; far away, face the target point while walking."""
+        """walk_to the field pose; far away, face the target point while walking.
+        ``stop_when_close``: stand once the after-preview pose is at the target."""
         p = self.params
-        distance = math.hypot(target.x_mm - pose.x_mm, target.y_mm - pose.y_mm)
-        if (stop_when_close and distance <= p.position_tolerance_mm
-                and abs(wrap_angle(target.theta_rad - pose.theta_rad)) <= p.angle_tolerance_rad):
+        predicted = self._after_preview(pose) if stop_when_close else pose
+        if (stop_when_close
+                and math.hypot(target.x_mm - predicted.x_mm, target.y_mm - predicted.y_mm)
+                <= p.position_tolerance_mm
+                and abs(wrap_angle(target.theta_rad - predicted.theta_rad))
+                <= p.angle_tolerance_rad):
             return _STAND
+        distance = math.hypot(target.x_mm - pose.x_mm, target.y_mm - pose.y_mm)
         if distance > p.face_target_distance_mm:
             target = Pose2D(target.x_mm, target.y_mm,
                             math.atan2(target.y_mm - pose.y_mm, target.x_mm - pose.x_mm))
