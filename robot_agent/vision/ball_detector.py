@@ -1,0 +1,265 @@
+"""Ball percepts: black-and-white ball candidates from the scan lines, verified by shape
+and colour.
+
+Why this order: the scan lines are cheap but cross everything white (lines, goal posts,
+robots' legs), so they only propose. A candidate is a run of non-field samples on a radial
+line that has field on both sides and whose length fits the image size a ball would have
+at that place (the run's middle back-projected onto the plane of ball centres gives the
+expected radius). Verification reads a few pixels only: rays from the candidate outwards
+find where the field starts again; a circle fitted to those edge points (algebraic least
+squares, twice, the second time from the fitted centre) must have the expected radius
+and a small residual (flat things on the ground such as the penalty mark or a line piece
+are much lower than wide in the image, robots' feet are boxes and have legs on top);
+inside the circle the pixels must be white and black only, with some black (nothing
+else white on the field has black on it); around it mostly field. The ball's centre is the
+fitted centre's ray meeting the plane z = ball radius, its covariance the pixel
+uncertainty pushed through that back-projection.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from msgspec import Struct
+
+from match_runtime.field import FIELD as FIELD_DIMENSIONS
+from robot_agent.hardware.camera.camera_model import CameraModel
+from robot_agent.representations import BallPercept, BallPercepts
+from robot_agent.vision.color_classifier import BLACK, FIELD, WHITE, ColorRuleParameters
+from robot_agent.vision.object_scans import (
+    PixelClassifier,
+    ground_covariance,
+    nonfield_runs,
+    read_pixels,
+    sphere_radius_px,
+)
+from robot_agent.vision.scan_grid import ScanGrid
+
+
+class BallDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
+    """Candidate selection and verification thresholds (radii in pixels of this image)."""
+
+    ball_radius_mm: float = FIELD_DIMENSIONS.ball_radius_mm
+    min_radius_px: float = 1.5  # balls smaller in the image are not looked for
+    min_chord_ratio: float = 0.3  # run length over the expected diameter, lower bound
+    max_chord_ratio: float = 1.5  # ... upper bound (plus chord_slack_px)
+    chord_slack_px: float = 2.0
+    max_candidates: int = 12  # verified per image, most ball-like runs first
+    rays: int = 16  # verification rays per candidate
+    ray_samples: int = 12  # pixels read along each ray
+    ray_reach: float = 1.8  # rays reach this many expected radii (plus 1.5 px)
+    min_edge_fraction: float = 0.6  # rays that must end on the field (of those in the image)
+    min_edges: int = 6  # and at least this many
+    radius_ratio_range: tuple[float, float] = (0.7, 1.45)  # fitted over expected radius
+    max_fit_error_ratio: float = 0.16  # rms edge residual over the radius (plus 0.4 px)
+    min_ball_colour_fraction: float = 0.85  # white or black inside the circle
+    min_white_fraction: float = 0.25
+    min_black_fraction: float = 0.08  # inside the circle: lines, posts and robots have none
+    min_field_around_fraction: float = 0.55  # field on a ring at 1.6 radii
+    centre_sigma_px: float = 0.7  # uncertainty of the fitted centre
+    covariance_floor_mm: float = 15.0
+    max_balls: int = 1  # there is one ball: report the best verified candidates only
+    colour_rule: ColorRuleParameters = ColorRuleParameters()
+
+    def __post_init__(self) -> None:
+        if not 10.0 <= self.ball_radius_mm <= 500.0:
+            raise ValueError("ball_radius_mm must be within 10..500")
+        if not 0.5 <= self.min_radius_px <= 50.0:
+            raise ValueError("min_radius_px must be within 0.5..50")
+        if not 0.0 < self.min_chord_ratio < self.max_chord_ratio <= 10.0:
+            raise ValueError("need 0 < min_chord_ratio < max_chord_ratio <= 10")
+        if not 0.0 <= self.chord_slack_px <= 20.0:
+            raise ValueError("chord_slack_px must be within 0..20")
+        if not 1 <= self.max_candidates <= 200:
+            raise ValueError("max_candidates must be within 1..200")
+        if not 6 <= self.rays <= 64 or not 4 <= self.ray_samples <= 64:
+            raise ValueError("rays must be within 6..64 and ray_samples within 4..64")
+        if not 3 <= self.min_edges <= self.rays:
+            raise ValueError("min_edges must be within 3..rays")
+        if not 1.1 <= self.ray_reach <= 5.0:
+            raise ValueError("ray_reach must be within 1.1..5")
+        low, high = self.radius_ratio_range
+        if not 0.0 < low < 1.0 < high <= 5.0:
+            raise ValueError("radius_ratio_range must satisfy 0 < low < 1 < high <= 5")
+        for name in ("min_edge_fraction", "max_fit_error_ratio", "min_ball_colour_fraction",
+                     "min_white_fraction", "min_black_fraction", "min_field_around_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be within 0..1")
+        if not 0.05 <= self.centre_sigma_px <= 20.0:
+            raise ValueError("centre_sigma_px must be within 0.05..20")
+        if not 0.0 <= self.covariance_floor_mm <= 1000.0:
+            raise ValueError("covariance_floor_mm must be within 0..1000")
+        if not 1 <= self.max_balls <= 10:
+            raise ValueError("max_balls must be within 1..10")
+
+
+# Interior pattern (unit disc): centre plus rings at 0.3, 0.55 and 0.8 radii, 8 each.
+_RING_ANGLES = 2.0 * math.pi * np.arange(8) / 8.0
+_INTERIOR = np.vstack([[[0.0, 0.0]]] + [
+    r * np.column_stack([np.cos(_RING_ANGLES + r), np.sin(_RING_ANGLES + r)])
+    for r in (0.3, 0.55, 0.8)])
+_AROUND = 1.6 * np.column_stack([np.cos(_RING_ANGLES + 0.2), np.sin(_RING_ANGLES + 0.2)])
+
+
+class BallDetector:
+    """Finds the ball in one image; stateless apart from its parameters."""
+
+    def __init__(self, params: BallDetectorParameters | None = None) -> None:
+        self.params = params or BallDetectorParameters()
+        p = self.params
+        angles = 2.0 * math.pi * np.arange(p.rays) / p.rays
+        self._ray_directions = np.column_stack([np.cos(angles), np.sin(angles)])  # (M, 2)
+        self._ray_steps = np.arange(1, p.ray_samples + 1) / p.ray_samples  # (S,)
+
+    def detect(self, image_bgr: np.ndarray, camera: CameraModel, grid: ScanGrid,
+               classes: np.ndarray) -> BallPercepts:
+        """Ball percepts (robot frame when ``camera`` is) of one image and its classified grid."""
+        pixels = PixelClassifier.for_image(image_bgr, grid, classes, self.params.colour_rule)
+        if pixels is None:
+            return BallPercepts()
+        centres, radii = self.candidates(camera, grid, classes)
+        _, black = self._interior(image_bgr, pixels, centres, radii)
+        centres, radii = centres[black > 0.0], radii[black > 0.0]  # cheap: no black, no ball
+        if len(centres) == 0:
+            return BallPercepts()
+        centres, fitted, ok = self._fit_circles(image_bgr, pixels, centres, radii)
+        centres, fitted, ok = centres[ok], fitted[ok], ok[ok]
+        if len(centres) == 0:
+            return BallPercepts()
+        centres, fitted, ok = self._fit_circles(image_bgr, pixels, centres, fitted)
+        ok &= self._colours_fit(image_bgr, pixels, centres, fitted)
+        return self._percepts(camera, centres[ok], fitted[ok])
+
+    # ----------------------------------------------------------------- candidates
+    def candidates(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel centres (K, 2) and expected radii (K,) of runs that could cross a ball,
+        most ball-like first, one per place."""
+        p = self.params
+        runs = nonfield_runs(grid, classes)
+        bounded = runs.field_before & runs.field_after
+        first, last = runs.first[bounded], runs.last[bounded]
+        start = np.column_stack([grid.u_px[first], grid.v_px[first]]).astype(float)
+        end = np.column_stack([grid.u_px[last], grid.v_px[last]]).astype(float)
+        middle = 0.5 * (start + end)
+        chord = np.hypot(*(end - start).T) + 1.0
+        centre_mm, valid = camera.back_project_pixel_to_ground(middle, p.ball_radius_mm)
+        radius = np.where(valid, sphere_radius_px(camera, np.nan_to_num(centre_mm),
+                                                  p.ball_radius_mm), 0.0)
+        ratio = chord / np.maximum(2.0 * radius, 1e-9)
+        keep = (valid & (radius >= p.min_radius_px) & (ratio >= p.min_chord_ratio)
+                & (chord <= p.max_chord_ratio * 2.0 * radius + p.chord_slack_px))
+        middle, radius, ratio = middle[keep], radius[keep], ratio[keep]
+        order = np.argsort(np.abs(np.log(ratio)), kind="stable")
+        chosen: list[int] = []
+        for index in order.tolist():  # greedy: one candidate per ball-sized neighbourhood
+            if all(np.hypot(*(middle[index] - middle[j])) > radius[j] for j in chosen):
+                chosen.append(index)
+                if len(chosen) == p.max_candidates:
+                    break
+        return middle[chosen], radius[chosen]
+
+    # ----------------------------------------------------------------- shape
+    def _fit_circles(self, image_bgr: np.ndarray, pixels: PixelClassifier, centres: np.ndarray,
+                     radii: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rays from each centre to the field; circle fit to where they reach it.
+        Returns fitted centres (K, 2), radii (K,) and whether the fit is a ball's."""
+        p = self.params
+        reach = p.ray_reach * radii + 1.5  # (K,)
+        t = reach[:, None] * self._ray_steps  # (K, S)
+        points = (centres[:, None, None, :]
+                  + t[:, None, :, None] * self._ray_directions[None, :, None, :])  # (K, M, S, 2)
+        colours, inside = read_pixels(image_bgr, points)
+        is_field = pixels.classify(colours) == FIELD
+        hit = is_field & inside
+        reached = hit.any(axis=2)
+        first = hit.argmax(axis=2)  # (K, M)
+        clear = np.take_along_axis(np.cumsum(~inside, axis=2), first[..., None], 2)[..., 0] == 0
+        rays_ok = reached & clear & (first > 0)
+        # Rays leaving the image before the field (a ball cut by the border) do not count.
+        counted = np.maximum(p.rays - (~clear | ~reached & ~inside.all(axis=2)).sum(axis=1), 1)
+        t_hit = np.take_along_axis(t[:, None, :].repeat(p.rays, 1), first[..., None], 2)[..., 0]
+        t_before = np.take_along_axis(t[:, None, :].repeat(p.rays, 1),
+                                      np.maximum(first - 1, 0)[..., None], 2)[..., 0]
+        edge_t = 0.5 * (t_hit + t_before)
+        edges = centres[:, None, :] + edge_t[..., None] * self._ray_directions  # (K, M, 2)
+        fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
+        low, high = p.radius_ratio_range
+        ratio = fitted_radii / radii
+        edges_found = rays_ok.sum(axis=1)
+        good = ((edges_found >= p.min_edge_fraction * counted) & (edges_found >= p.min_edges)
+                & (ratio >= low) & (ratio <= high)
+                & (rms <= p.max_fit_error_ratio * fitted_radii + 0.4)
+                & (np.hypot(*(fitted_centres - centres).T) <= 1.2 * radii + 1.0))
+        fitted_centres = np.where(good[:, None], fitted_centres, centres)
+        fitted_radii = np.where(good, fitted_radii, radii)
+        return fitted_centres, fitted_radii, good
+
+    # ----------------------------------------------------------------- colour
+    @staticmethod
+    def _interior(image_bgr: np.ndarray, pixels: PixelClassifier, centres: np.ndarray,
+                  radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fractions (K,) of white and of black pixels in discs (of the in-image pattern)."""
+        inner = centres[:, None, :] + radii[:, None, None] * _INTERIOR  # (K, 25, 2)
+        colours, inside = read_pixels(image_bgr, inner)
+        classes = pixels.classify(colours)
+        count = np.maximum(inside.sum(axis=1), 1)
+        return (((classes == WHITE) & inside).sum(axis=1) / count,
+                ((classes == BLACK) & inside).sum(axis=1) / count)
+
+    def _colours_fit(self, image_bgr: np.ndarray, pixels: PixelClassifier, centres: np.ndarray,
+                     radii: np.ndarray) -> np.ndarray:
+        """White and some black inside, field around."""
+        p = self.params
+        white, black = self._interior(image_bgr, pixels, centres, radii)
+        colour_ok = ((white + black >= p.min_ball_colour_fraction) & (white >= p.min_white_fraction)
+                     & (black >= p.min_black_fraction))
+        outer = centres[:, None, :] + radii[:, None, None] * _AROUND  # (K, 8, 2)
+        colours, inside = read_pixels(image_bgr, outer)
+        field = ((pixels.classify(colours) == FIELD) & inside).sum(axis=1)
+        around_ok = field >= p.min_field_around_fraction * np.maximum(inside.sum(axis=1), 1)
+        return colour_ok & around_ok
+
+    # ----------------------------------------------------------------- output
+    def _percepts(self, camera: CameraModel, centres: np.ndarray, radii: np.ndarray,
+                  ) -> BallPercepts:
+        p = self.params
+        if len(centres) == 0:
+            return BallPercepts()
+        positions, valid = camera.back_project_pixel_to_ground(centres, p.ball_radius_mm)
+        order = np.argsort(-radii, kind="stable")  # nearest (largest) first
+        kept: list[int] = []
+        for index in order.tolist():
+            if valid[index] and all(np.hypot(*(centres[index] - centres[j])) > radii[j]
+                                    for j in kept):
+                kept.append(index)
+        kept = kept[:p.max_balls]
+        covariances = ground_covariance(camera, centres[kept], p.ball_radius_mm,
+                                        (p.centre_sigma_px, p.centre_sigma_px),
+                                        p.covariance_floor_mm)
+        return BallPercepts(balls=tuple(
+            BallPercept(position_robot_mm=(float(positions[i, 0]), float(positions[i, 1])),
+                        covariance_robot_mm2=covariance)
+            for i, covariance in zip(kept, covariances)))
+
+
+def _kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Algebraic circle fits of point sets (K, M, 2) with 0/1 weights (K, M): centres (K, 2),
+    radii (K,) and rms radial residuals (K,) (inf where fewer than 3 points)."""
+    w = weights.astype(float)
+    x, y = points[..., 0], points[..., 1]
+    mean_x = (w * x).sum(1) / np.maximum(w.sum(1), 1.0)
+    mean_y = (w * y).sum(1) / np.maximum(w.sum(1), 1.0)
+    dx, dy = x - mean_x[:, None], y - mean_y[:, None]  # centred for conditioning
+    design = np.stack([dx, dy, np.ones_like(dx)], axis=-1) * w[..., None]  # (K, M, 3)
+    target = -(dx * dx + dy * dy) * w
+    normal = design.transpose(0, 2, 1) @ design + 1e-9 * np.eye(3)
+    rhs = (design.transpose(0, 2, 1) @ target[..., None])[..., 0]
+    a, b, c = np.linalg.solve(normal, rhs[..., None])[..., 0].T
+    cx, cy = -a / 2.0, -b / 2.0
+    radius = np.sqrt(np.maximum(cx * cx + cy * cy - c, 0.0))
+    distance = np.hypot(dx - cx[:, None], dy - cy[:, None])
+    rms = np.sqrt((w * (distance - radius[:, None]) ** 2).sum(1) / np.maximum(w.sum(1), 1.0))
+    rms = np.where(w.sum(1) >= 3, rms, np.inf)
+    return np.column_stack([cx + mean_x, cy + mean_y]), radius, rms

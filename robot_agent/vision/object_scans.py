@@ -1,0 +1,119 @@
+"""What the ball, goal post and robot detectors share: verification pixels and geometry.
+
+The detectors start from the scan grid's classified samples, but to confirm a candidate
+they read a few extra pixels around it (rays from a ball candidate, a column down a
+post, the vertical above a robot's feet). Those pixels are classified here relative to
+the field colour of this very image (the mean of the grid samples the classifier called
+field) with the classifiers' own colour rule, so the check works with either classifier
+and under darker light.
+
+Geometry: non-field runs along the radial scan lines (the candidates), expected sizes in
+pixels from the camera model, and the robot-frame covariance of a point found in the
+image (the pixel uncertainty pushed through the back-projection).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_agent.hardware.camera.camera_model import CameraModel
+from robot_agent.vision.color_classifier import FIELD, ColorRuleParameters, classify_relative
+from robot_agent.vision.scan_grid import RADIAL, ScanGrid
+
+Cov = tuple[float, float, float]
+
+
+class PixelClassifier:
+    """The colour rule (color_classifier.classify_relative) at this image's field colour:
+    the mean of the grid samples the pipeline's classifier labelled field."""
+
+    def __init__(self, field_bgr: np.ndarray, rule: ColorRuleParameters) -> None:
+        self.field_bgr = field_bgr
+        self.rule = rule
+
+    @classmethod
+    def for_image(cls, image_bgr: np.ndarray, grid: ScanGrid, classes: np.ndarray,
+                  rule: ColorRuleParameters) -> PixelClassifier | None:
+        """None when no grid sample is field (then no object is on the field either)."""
+        field = np.flatnonzero(classes == FIELD)
+        if len(field) == 0:
+            return None
+        field = field[:: max(1, len(field) // 256)]  # a few hundred samples suffice
+        colours = image_bgr[grid.v_px[field], grid.u_px[field]].astype(np.float32)
+        return cls(colours.mean(axis=0), rule)
+
+    def classify(self, pixels_bgr: np.ndarray) -> np.ndarray:
+        """Class ids (FIELD, WHITE, BLACK, OTHER) of pixels (..., 3) uint8."""
+        flat = classify_relative(pixels_bgr.reshape(-1, 3), self.field_bgr, self.rule)
+        return flat.reshape(pixels_bgr.shape[:-1])
+
+
+def read_pixels(image_bgr: np.ndarray, points_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Colours at the nearest pixels of points (..., 2) and whether each lies in the image."""
+    height, width = image_bgr.shape[:2]
+    u = np.rint(points_px[..., 0])
+    v = np.rint(points_px[..., 1])
+    inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    u = np.clip(np.nan_to_num(u), 0, width - 1).astype(np.intp)
+    v = np.clip(np.nan_to_num(v), 0, height - 1).astype(np.intp)
+    return image_bgr[v, u], inside
+
+
+@dataclass(frozen=True)
+class Runs:
+    """Maximal runs of non-field samples along radial scan lines (sample indices, inclusive)."""
+
+    line: np.ndarray  # (R,) scan line of the run
+    first: np.ndarray  # (R,) first (nearest) sample of the run
+    last: np.ndarray  # (R,) last (farthest) sample of the run
+    field_before: np.ndarray  # (R,) bool: the sample before the run is field
+    field_after: np.ndarray  # (R,) bool: the sample after the run is field
+
+
+def nonfield_runs(grid: ScanGrid, classes: np.ndarray) -> Runs:
+    """Runs of consecutive non-field samples on the radial lines, near end first."""
+    on_radial = np.repeat(grid.line_kind == RADIAL, np.diff(grid.line_start))
+    nonfield = (classes != FIELD) & on_radial
+    count = len(nonfield)
+    is_start = np.zeros(count, bool)
+    is_start[grid.line_start[:-1][grid.line_start[:-1] < count]] = True
+    is_end = np.zeros(count, bool)
+    ends = grid.line_start[1:] - 1
+    is_end[ends[ends >= 0]] = True
+    previous = np.concatenate([[False], nonfield[:-1]]) & ~is_start
+    following = np.concatenate([nonfield[1:], [False]]) & ~is_end
+    first = np.flatnonzero(nonfield & ~previous)
+    last = np.flatnonzero(nonfield & ~following)
+    field = (classes == FIELD) & on_radial
+    before = np.where(is_start[first], False, field[np.maximum(first - 1, 0)])
+    after = np.where(is_end[last], False, field[np.minimum(last + 1, count - 1)])
+    return Runs(grid.line_of_sample()[first] if len(first) else np.empty(0, np.int64),
+                first, last, before, after)
+
+
+def mean_focal_px(camera: CameraModel) -> float:
+    k = camera.intrinsics
+    return 0.5 * (k.focal_x_px + k.focal_y_px)
+
+
+def sphere_radius_px(camera: CameraModel, centres_mm: np.ndarray, radius_mm: float) -> np.ndarray:
+    """Image radius of spheres of ``radius_mm`` at centres (..., 3) of the camera's frame."""
+    distance = np.linalg.norm(centres_mm - camera.position_field_mm, axis=-1)
+    distance = np.maximum(distance, radius_mm * 1.01)
+    return mean_focal_px(camera) * radius_mm / np.sqrt(distance ** 2 - radius_mm ** 2)
+
+
+def ground_covariance(camera: CameraModel, pixels_px: np.ndarray, height_mm: float,
+                      sigma_px: tuple[float, float], floor_mm: float) -> list[Cov]:
+    """(xx, xy, yy) of the plane point of each pixel (K, 2) when the pixel is uncertain by
+    ``sigma_px`` (along u, along v), plus ``floor_mm`` of isotropic model error."""
+    pixels = np.atleast_2d(np.asarray(pixels_px, float))
+    offsets = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    points, _ = camera.back_project_pixel_to_ground(pixels[:, None, :] + offsets, height_mm)
+    jacobian = np.stack([points[:, 1, :2] - points[:, 0, :2],
+                         points[:, 2, :2] - points[:, 0, :2]], axis=2)  # (K, 2, 2)
+    scaled = jacobian * np.asarray(sigma_px, float)
+    covariance = scaled @ scaled.transpose(0, 2, 1) + floor_mm ** 2 * np.eye(2)
+    return [(float(c[0, 0]), float(c[0, 1]), float(c[1, 1])) for c in covariance]
