@@ -46,6 +46,9 @@ from robot_agent.motion_engine.parameters import (
 LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK, DONE = (
     "lean", "prepare", "execute", "prepare_back", "lean_back", "done")
 PHASES = (LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK)
+# The servos lag their targets (DART: about 20 ms, and saturated at their top speed during
+# a strike): the strike's end pose is held this long so the foot arrives there.
+EXECUTE_HOLD_S = 0.08
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 
@@ -72,7 +75,8 @@ class KickPlan:
     prepare_ankle: tuple[float, float]  # kicking ankle before the strike
     end_ankle: tuple[float, float]  # after the follow-through
     strike_speed: float  # m/s of the contact point at the ball
-    execute_ticks: int
+    strike_ticks: int  # the strike itself; then the end pose is held
+    execute_ticks: int  # strike and hold
     clipped: bool  # the reach box moved the strike off the ball's line or halved it
 
 
@@ -174,8 +178,9 @@ class KickEngine:
         # Smoothstep progress along the path: the peak speed, 1.5 path / duration, in the
         # middle of the strike (near the ball), is the strike speed.
         ticks = max(3, round(1.5 * path / self.strike_speed / self.dt))
+        hold = self._ticks(EXECUTE_HOLD_S)
         return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c, end_c,
-                        self.strike_speed, ticks, clip_a or clip_b)
+                        self.strike_speed, ticks, ticks + hold, clip_a or clip_b)
 
     def _on_line(self, kicking: int, standing: tuple[float, float], along,
                  distance: float) -> tuple[tuple[float, float], bool]:
@@ -258,25 +263,25 @@ class KickEngine:
         contact = False
         plan = self.plan
         if plan is not None and self.phase in (PREPARE, EXECUTE, PREPARE_BACK):
-            if self.phase == PREPARE:
-                move = _smooth((u - 0.2) / 0.8)
+            if self.phase == PREPARE:  # back (and up) first: the ball may touch the toes
+                move = _smooth(u / 0.7)
                 if u < 0.6:
-                    z = p.lift_height * _smooth(u / 0.3)
+                    z = p.lift_height * _smooth(u / 0.4)
                 else:
                     z = _lerp(p.lift_height, p.strike_height, _smooth((u - 0.6) / 0.4))
                 foot = (_lerp(stand_k[0], plan.prepare_ankle[0], move),
                         _lerp(stand_k[1], plan.prepare_ankle[1], move), z,
                         plan.foot_yaw * move)
             elif self.phase == EXECUTE:
-                f = _smooth(u)
+                f = _smooth(self._tick / plan.strike_ticks)
                 foot = (_lerp(plan.prepare_ankle[0], plan.end_ankle[0], f),
                         _lerp(plan.prepare_ankle[1], plan.end_ankle[1], f), p.strike_height,
                         plan.foot_yaw)
                 if not self._contact_done and self._touches(plan, foot):
                     contact = True
                     self._contact_done = True
-            else:
-                move = _smooth(u / 0.7)
+            else:  # up first, off the ball, then back
+                move = _smooth((u - 0.3) / 0.5)
                 if u < 0.3:
                     z = _lerp(p.strike_height, p.lift_height, _smooth(u / 0.3))
                 else:

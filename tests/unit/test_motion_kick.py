@@ -19,6 +19,7 @@ from robot_agent.motion_engine.kick_engine import (
     LEAN_BACK,
     PHASES,
     PREPARE,
+    PREPARE_BACK,
     KickEngine,
     kick_direction,
 )
@@ -124,6 +125,39 @@ def test_the_strike_is_a_straight_line_through_the_ball():
     c, s = np.cos(plan.foot_yaw), np.sin(plan.foot_yaw)
     tip = points[-1] + np.array([[c, -s], [s, c]]) @ contact
     assert abs((tip - np.array(plan.ball)) @ normal) < 0.003
+
+
+def _kicking_ankle(frame, side=None):
+    """The kicking ankle seen from the standing ankle, in the standing feet's frame (m)."""
+    side = frame.plan.kicking_side if side is None else side
+    standing = 1 - side
+    rot, ankle = kin.leg_forward(side, frame.joints[nao.LEG_START[side]:nao.LEG_START[side] + 6])
+    s_rot, s_ankle = kin.leg_forward(standing, frame.joints[nao.LEG_START[standing]:
+                                                          nao.LEG_START[standing] + 6])
+    rel = s_rot.T @ (ankle - s_ankle)
+    return np.array([rel[0] + FEET[standing][0], rel[1] + FEET[standing][1], rel[2]])
+
+
+def test_the_strike_end_is_held_before_the_foot_comes_back():
+    engine = _engine()
+    frames = _play(engine, (3.0, 0.05), (0.15, 0.05))
+    plan = frames[-1].plan
+    execute = [f for f in frames if f.phase == EXECUTE]
+    assert len(execute) == plan.execute_ticks > plan.strike_ticks
+    held = np.array([_kicking_ankle(f) for f in execute[plan.strike_ticks - 1:]])
+    assert np.ptp(held, axis=0).max() < 1e-6  # the end pose, unchanged while held
+    assert held[0][:2] == pytest.approx(plan.end_ankle, abs=0.002)
+
+
+def test_the_foot_goes_back_before_the_strike_and_up_before_it_returns():
+    frames = _play(_engine(), (3.0, 0.05), (0.15, 0.05))
+    start = _kicking_ankle(frames[0], frames[-1].plan.kicking_side)
+    prepare = [_kicking_ankle(f) for f in frames if f.phase == PREPARE]
+    assert max(p[0] for p in prepare) <= start[0] + 1e-3  # never towards the ball
+    back = [_kicking_ankle(f) for f in frames if f.phase == PREPARE_BACK]
+    first = back[: len(back) * 3 // 10]
+    assert np.ptp(np.array(first)[:, :2], axis=0).max() < 0.002  # lifts on the spot
+    assert first[-1][2] > back[0][2] + 0.005
 
 
 def test_a_ball_too_close_to_the_standing_foot_is_reported_as_clipped():
