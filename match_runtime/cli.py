@@ -161,6 +161,14 @@ def cmd_bench_world(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_vision(args: argparse.Namespace) -> int:
+    from match_runtime.bench import write_result
+    from robot_agent.vision.bench import bench_vision_all
+
+    write_result(bench_vision_all(args.frames, args.seed, args.classifier), args.json)
+    return 0
+
+
 def cmd_inject(args: argparse.Namespace) -> int:
     """A live channel change for a running match, applied at its next tick and logged."""
     from match_runtime import codec
@@ -283,6 +291,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench_world = bench_sub.add_parser("world", help="world step cost and camera render time")
     bench_world.add_argument("--json", type=Path)
     bench_world.set_defaults(func=cmd_bench_world)
+    bench_vision = bench_sub.add_parser(
+        "vision", help="vision pipeline on rendered frames: recall, precision, error, cost")
+    bench_vision.add_argument("--frames", type=int, default=1000, help="frames per variant")
+    bench_vision.add_argument("--seed", type=int, default=0)
+    bench_vision.add_argument("--classifier", choices=["table", "tableless"], default="table",
+                              help="colour classifier of the clean and noisy runs (dark: tableless)")
+    bench_vision.add_argument("--json", type=Path)
+    bench_vision.set_defaults(func=cmd_bench_vision)
     return parser
 
 

@@ -1,0 +1,79 @@
+"""VisionPipeline on rendered images: percepts in the robot frame, stages, debug layer."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.hardware.camera.renderer import CameraImageParameters, CameraRenderer
+from robot_agent.hardware.camera.scene import CameraScene
+from robot_agent.vision.camera_matrix import camera_model_from_sensors
+from robot_agent.vision.pipeline import VisionPipeline, draw_debug_layer
+
+PITCH_RAD = 0.3
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    return CameraRenderer()
+
+
+def _frame(renderer, scene, camera="top"):
+    image = renderer.render(scene, camera)
+    model = camera_model_from_sensors(camera, renderer.intrinsics, scene.head_yaw_rad,
+                                      scene.head_pitch_rad, scene.torso_height_mm)
+    return image, model
+
+
+def test_ball_ahead_is_found_in_the_robot_frame(renderer):
+    # The robot stands at (-2000, 1000) facing +y: a ball 1.5 m ahead, 0.2 m to the right.
+    scene = CameraScene(-2000.0, 1000.0, math.pi / 2, head_pitch_rad=PITCH_RAD,
+                        ball_field_mm=(-1800.0, 2500.0, 50.0))
+    image, model = _frame(renderer, scene)
+    percepts = VisionPipeline().process(image, model)
+    assert len(percepts.balls.balls) == 1
+    ball = percepts.balls.balls[0]
+    assert np.hypot(ball.position_robot_mm[0] - 1500.0, ball.position_robot_mm[1] + 200.0) < 60.0
+    xx, xy, yy = ball.covariance_robot_mm2
+    assert xx > 0.0 and yy > 0.0 and xx * yy > xy * xy
+    assert {"scan_grid", "classify", "segments", "ball", "total"} <= set(percepts.stage_ms)
+    assert percepts.debug is None
+
+
+def test_no_ball_no_percept(renderer):
+    image, model = _frame(renderer, CameraScene(-2000.0, 1000.0, math.pi / 2,
+                                                head_pitch_rad=PITCH_RAD))
+    assert VisionPipeline().process(image, model).balls.balls == ()
+
+
+def test_looking_at_the_ceiling_gives_nothing(renderer):
+    scene = CameraScene(0.0, 0.0, 0.0, head_pitch_rad=-0.67, ball_field_mm=(1000.0, 0.0, 50.0))
+    image, model = _frame(renderer, scene)
+    percepts = VisionPipeline().process(image, model)
+    assert percepts.balls.balls == () and percepts.circle.circle is None
+
+
+def test_tableless_classifier_finds_the_ball_in_darker_light():
+    dark = CameraRenderer(CameraImageParameters(brightness_factor=0.7))
+    scene = CameraScene(0.0, -1000.0, 0.0, head_pitch_rad=PITCH_RAD,
+                        ball_field_mm=(1200.0, -900.0, 50.0))
+    image, model = _frame(dark, scene)
+    balls = VisionPipeline(classifier="tableless").process(image, model).balls.balls
+    assert len(balls) == 1
+    assert np.hypot(balls[0].position_robot_mm[0] - 1200.0, balls[0].position_robot_mm[1] - 100.0) < 60.0
+
+
+def test_debug_layer_only_when_requested(renderer):
+    scene = CameraScene(0.0, -1000.0, 0.0, head_pitch_rad=PITCH_RAD,
+                        ball_field_mm=(1200.0, -900.0, 50.0))
+    image, model = _frame(renderer, scene)
+    pipeline = VisionPipeline()
+    plain = pipeline.process(image, model)
+    with pytest.raises(ValueError):
+        draw_debug_layer(image, plain, model)
+    percepts = pipeline.process(image, model, debug=True)
+    debug = percepts.debug
+    assert len(debug.classes) == debug.grid.sample_count > 0
+    layer = draw_debug_layer(image, percepts, model)
+    assert layer.shape == image.shape and np.any(layer != image)
+    assert np.array_equal(image, renderer.render(scene, "top"))  # the input is untouched
