@@ -1,0 +1,1 @@
+"""Perception modules of the cognition cycle: the camera images to percepts."""

@@ -1,0 +1,127 @@
+"""Camera hardware and VisionPerceptProvider: rendered frames to robot-frame percepts."""
+
+import math
+
+import numpy as np
+import pytest
+
+from match_runtime.config import MatchConfig
+from match_runtime.messages import (
+    MotionOutput,
+    Pose2D,
+    SceneRobot,
+    SceneSnapshot,
+    SensorFrame,
+    Vec3,
+)
+from robot_agent.framework import DebugChannel, Inputs, ModuleContext
+from robot_agent.hardware.camera.camera_model import CameraModel
+from robot_agent.hardware.camera_hardware import (
+    CameraHardware,
+    CameraHardwareParameters,
+    CameraImages,
+)
+from robot_agent.modules.perception.vision_percept_provider import (
+    VisionPerceptParameters,
+    VisionPerceptProvider,
+    merge_percepts,
+)
+from robot_agent.representations import BallPercept, BallPercepts
+from robot_agent.vision.percepts import CenterCirclePercept, CenterCirclePercepts, VisionPercepts
+from world_sim.sensors import joint_truth_from_command
+
+HEAD_PITCH_RAD = 0.3
+
+
+def _frame(ball=(1500.0, 2200.0, 50.0), cognition=True, joints=True, tick=3):
+    # The robot stands at (1000, 1000) facing +y: the ball is 1.2 m ahead, 0.5 m right.
+    snapshot = SceneSnapshot(own_pose_field=Pose2D(1000.0, 1000.0, math.pi / 2), head_yaw_rad=0.0,
+                             ball_field_mm=Vec3(*ball),
+                             robots=[SceneRobot(2, 3, Pose2D(-1000.0, 3000.0, 0.0), False)],
+                             head_pitch_rad=HEAD_PITCH_RAD, torso_height_mm=320.0)
+    command = MotionOutput(Pose2D(0.0, 0.0, 0.0), None, 0.0, None, HEAD_PITCH_RAD)
+    angles = joint_truth_from_command(command) if joints else []
+    return SensorFrame(tick, tick * 10, cognition, False, [], [], snapshot if cognition else None,
+                       joint_angles_rad=angles, accelerometer_mps2=(0.0, 0.0, 9.81))
+
+
+def test_cameras_alternate_or_both():
+    hardware = CameraHardware(rng=np.random.default_rng(1))
+    taken = [hardware.capture(_frame()).images[0].camera for _ in range(3)]
+    assert taken == ["top", "bottom", "top"]
+    both = CameraHardware(CameraHardwareParameters(cameras="both"), np.random.default_rng(1))
+    images = both.capture(_frame()).images
+    assert [i.camera for i in images] == ["top", "bottom"]
+    assert images[0].image_bgr.shape == (240, 320, 3) and images[0].image_bgr.dtype == np.uint8
+
+
+def test_no_images_without_snapshot_or_joint_angles():
+    hardware = CameraHardware(rng=np.random.default_rng(1))
+    assert hardware.capture(_frame(cognition=False)).images == ()
+    assert hardware.capture(_frame(joints=False)).images == ()
+
+
+def test_camera_model_comes_from_the_robots_own_sensors():
+    hardware = CameraHardware(rng=np.random.default_rng(1))
+    model = hardware.capture(_frame()).images[0].camera_model
+    # Robot frame, head joints as measured; the torso height from the legs' kinematics is
+    # close to, but not exactly, the world's 320 mm.
+    truth = CameraModel.for_nao("top", hardware.renderer.intrinsics, torso_height_mm=320.0,
+                                head_pitch_rad=HEAD_PITCH_RAD)
+    assert np.allclose(model.rotation_camera_to_field, truth.rotation_camera_to_field)
+    offset = model.position_field_mm - truth.position_field_mm
+    assert np.allclose(offset[:2], 0.0) and 0.5 < abs(offset[2]) < 15.0
+
+
+def test_bad_parameters_are_rejected():
+    with pytest.raises(ValueError):
+        CameraHardwareParameters(cameras="left")
+    with pytest.raises(ValueError):
+        VisionPerceptParameters(classifier="magic")
+
+
+def _provider(debug=None):
+    context = ModuleContext(team=1, player=2, config=MatchConfig(), debug=debug)
+    return VisionPerceptProvider(VisionPerceptParameters(), context)
+
+
+def test_provider_turns_a_rendered_frame_into_robot_frame_percepts():
+    images = CameraHardware(rng=np.random.default_rng(2)).capture(_frame())
+    provider = _provider()
+    outputs = provider.provide(Inputs({CameraImages: images}, VisionPerceptProvider.REQUIRES, "t"))
+    assert [type(o) for o in outputs] == list(VisionPerceptProvider.PROVIDES)
+    balls = outputs[0]
+    assert isinstance(balls, BallPercepts) and len(balls.balls) == 1
+    x, y = balls.balls[0].position_robot_mm
+    assert math.hypot(x - 1200.0, y + 500.0) < 80.0  # torso height estimate: a few cm
+    empty = provider.provide(Inputs({CameraImages: CameraImages()}, VisionPerceptProvider.REQUIRES,
+                                    "t"))
+    assert empty[0].balls == ()
+
+
+def test_image_layer_only_when_subscribed():
+    images = CameraHardware(rng=np.random.default_rng(2)).capture(_frame())
+    inputs = Inputs({CameraImages: images}, VisionPerceptProvider.REQUIRES, "t")
+    channel = DebugChannel()
+    channel.declare(VisionPerceptProvider.debug_names())
+    provider = _provider(channel)
+    provider.provide(inputs)
+    assert channel.take() == {}
+    channel.subscribe("VisionPerceptProvider.image_layer")
+    provider.provide(inputs)
+    layers = channel.take()["VisionPerceptProvider.image_layer"]
+    assert set(layers) == {"top"} and layers["top"].shape == (240, 320, 3)
+    assert np.any(layers["top"] != images.images[0].image_bgr)
+
+
+def test_merge_keeps_everything_and_the_surer_circle():
+    sure = CenterCirclePercept(position_robot_mm=(1000.0, 0.0),
+                               covariance_robot_mm2=(100.0, 0.0, 100.0))
+    vague = CenterCirclePercept(position_robot_mm=(1100.0, 0.0),
+                                covariance_robot_mm2=(900.0, 0.0, 900.0))
+    ball = BallPercepts(balls=(BallPercept(position_robot_mm=(1.0, 2.0),
+                                           covariance_robot_mm2=(1.0, 0.0, 1.0)),))
+    merged = merge_percepts([VisionPercepts(circle=CenterCirclePercepts(circle=vague), balls=ball),
+                             VisionPercepts(circle=CenterCirclePercepts(circle=sure), balls=ball)])
+    assert merged.circle.circle == sure
+    assert len(merged.balls.balls) == 2
