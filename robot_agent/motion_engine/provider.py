@@ -36,6 +36,7 @@ from msgspec import Struct
 
 from match_runtime.messages import KickRequest, Pose2D
 from robot_agent.framework import Inputs, Module, ModuleContext
+from robot_agent.geometry import compose
 from robot_agent.motion_engine import parameters as mp
 from robot_agent.motion_engine import poses
 from robot_agent.motion_engine.kick_engine import KickEngine
@@ -64,6 +65,7 @@ __all__ = ("DortmundWalkProvider", "DortmundWalkSensorProvider", "MotionEngineSt
            "MotionSensorData", "build_selector", "motion_sensor_data")
 
 MM = 1000.0
+_NOT_UPRIGHT = ("special", "fallen")  # motions in which the gyro's z is no yaw rate
 
 
 def motion_sensor_data(frame: Any) -> MotionSensorData:
@@ -140,10 +142,15 @@ class DortmundWalkProvider(Module):
                                    fallen=self._fall_flag(inputs))
         if self.debug_requested("frame"):
             self.debug("frame", frame)
-        return self._outputs(frame)
+        return self._outputs(frame, self._odometry(frame, inputs))
 
     def _sensors(self, inputs: Inputs) -> WalkSensors:
         return NO_SENSORS
+
+    def _odometry(self, frame: MotionFrame, inputs: Inputs) -> Pose2D:
+        """The integrated planned body motion (mm, rad)."""
+        ox, oy, otheta = frame.odometry
+        return Pose2D(ox * MM, oy * MM, otheta)
 
     def _fall_flag(self, inputs: Inputs) -> bool:
         """The hardware's fall flag: the selector holds all motion while it is set (the
@@ -164,7 +171,8 @@ class DortmundWalkProvider(Module):
                                  kick_speed=strike if strike > 0.0 else None)
         return MotionCommand("stand")
 
-    def _outputs(self, frame: MotionFrame) -> tuple[WalkOutput, Odometry, MotionEngineState]:
+    def _outputs(self, frame: MotionFrame, odometry: Pose2D
+                 ) -> tuple[WalkOutput, Odometry, MotionEngineState]:
         dx, dy, dtheta = frame.torso_delta
         vx, vy, vr = frame.speed
         kick = None
@@ -174,7 +182,6 @@ class DortmundWalkProvider(Module):
         walk = WalkOutput(torso_delta_robot=Pose2D(dx * MM, dy * MM, dtheta),
                           speed_robot=Speed2D(vx * MM, vy * MM, vr), kick=kick,
                           standing=frame.standing)
-        ox, oy, otheta = frame.odometry
         ax, ay, atheta = frame.after_preview
         joints = frame.joints.tolist()
         state = MotionEngineState(motion=frame.motion, joints_rad=tuple(joints),
@@ -183,7 +190,7 @@ class DortmundWalkProvider(Module):
                                                                        nao.SENSOR_JOINT_NAMES)),
                                   after_preview_robot=Pose2D(ax * MM, ay * MM, atheta),
                                   special_action=frame.special, fallen=frame.fallen)
-        return walk, Odometry(pose_odometry=Pose2D(ox * MM, oy * MM, otheta)), state
+        return walk, Odometry(pose_odometry=odometry), state
 
 
 class DortmundWalkSensorProvider(DortmundWalkProvider):
@@ -195,6 +202,11 @@ class DortmundWalkSensorProvider(DortmundWalkProvider):
     cannot clear itself would hold the robot lying (an articulated body only gets up
     by its own stand-up). Without an IMU reading the flag holds all motion as in
     DortmundWalkProvider.
+
+    Odometry is gyro-aided: the planned translation of each tick, the heading change
+    measured by the gyro's yaw rate while the torso is upright (walk, kick, hand-over;
+    the planned one without a gyro reading). An articulated body turns unlike its plan
+    (foot slip), and an odometry that misses it misleads the self-locator.
     """
 
     REQUIRES = (*DortmundWalkProvider.REQUIRES, MotionSensorData)
@@ -202,6 +214,7 @@ class DortmundWalkSensorProvider(DortmundWalkProvider):
     def __init__(self, params: DortmundWalkParameters, context: ModuleContext) -> None:
         super().__init__(params, context)
         self.adapter = SensorAdapter(self.selector.walking.dt)
+        self._odometry_pose = Pose2D(0.0, 0.0, 0.0)
 
     def _sensors(self, inputs: Inputs) -> WalkSensors:
         data = inputs[MotionSensorData]
@@ -212,3 +225,11 @@ class DortmundWalkSensorProvider(DortmundWalkProvider):
     def _fall_flag(self, inputs: Inputs) -> bool:
         return inputs[MotionSensorData].accelerometer_mps2 is None \
             and inputs[FallDownState].fallen
+
+    def _odometry(self, frame: MotionFrame, inputs: Inputs) -> Pose2D:
+        dx, dy, dtheta = frame.torso_delta
+        gyro = inputs[MotionSensorData].gyro_radps
+        if gyro is not None and frame.motion not in _NOT_UPRIGHT:
+            dtheta = gyro[2] * self.selector.walking.dt
+        self._odometry_pose = compose(self._odometry_pose, Pose2D(dx * MM, dy * MM, dtheta))
+        return self._odometry_pose

@@ -238,3 +238,20 @@ def test_the_stack_walks_with_sensors_on_the_articulated_robot_only():
     assert dynamic.representation(MotionSensorData).joint_angles_rad == (0.1,) * 24
     assert len(out.motion.joint_targets_rad) == 24
     assert len(kinematic.tick(frame).motion.joint_targets_rad) == 24
+
+
+def test_the_sensor_variant_turns_its_odometry_with_the_gyro():
+    """A body that turns while its plan walks straight: the odometry heading follows the
+    gyro's yaw rate, the translation the plan."""
+    module = DortmundWalkSensorProvider.create(CONTEXT)
+    plain = DortmundWalkProvider.create(CONTEXT)
+    request = MotionRequest(kind="walk_speed", speed_robot=Speed2D(150.0, 0.0, 0.0))
+    turning = MotionSensorData(accelerometer_mps2=(0.0, 0.0, 9.81), gyro_radps=(0.0, 0.0, 0.1))
+    for _ in range(300):
+        _, odometry, _ = _sensor_tick(module, request, turning, fallen=False)
+        _, planned, _ = _tick(plain, request)
+    assert odometry.pose_odometry.theta_rad == pytest.approx(0.3, abs=1e-6)
+    assert planned.pose_odometry.theta_rad == pytest.approx(0.0, abs=1e-3)
+    travelled = math.hypot(odometry.pose_odometry.x_mm, odometry.pose_odometry.y_mm)
+    assert travelled == pytest.approx(planned.pose_odometry.x_mm, rel=0.02)  # a bent path
+    assert odometry.pose_odometry.y_mm > 0.0  # the turned heading bends the path left
