@@ -263,6 +263,7 @@ class VisionTally:
     posts: TypeTally = field(default_factory=TypeTally)
     penalty_marks: TypeTally = field(default_factory=TypeTally)
     robots: TypeTally = field(default_factory=TypeTally)
+    unknown_crossings: int = 0  # seen, but of a kind the line finder could not tell
     frame_ms: list[float] = field(default_factory=list)
     stage_ms: dict[str, list[float]] = field(default_factory=dict)
 
@@ -271,6 +272,7 @@ class VisionTally:
         self.ball.add([b.position_robot_mm for b in percepts.balls.balls],
                       [truth.ball] if truth.ball is not None else [], params.ball_gate)
         crossings = percepts.crossings.crossings
+        self.unknown_crossings += percepts.unknown_crossings
         self.crossings.add([c.position_robot_mm for c in crossings], truth.crossings,
                            params.crossing_gate,
                            lambda d, t: crossings[d].kind == truth.crossings[t].kind)
@@ -311,6 +313,7 @@ class VisionTally:
         times = np.array(self.frame_ms) if self.frame_ms else np.zeros(1)
         return {
             "ball": self.ball.report(), "line_crossings": self.crossings.report(),
+            "line_crossings_unknown_kind": self.unknown_crossings,
             "center_circle": self.circle.report(), "goal_posts": self.posts.report(),
             "penalty_marks": self.penalty_marks.report(), "robots": self.robots.report(),
             "frame_ms": {"mean": float(times.mean()), "median": float(np.median(times)),

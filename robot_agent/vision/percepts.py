@@ -72,5 +72,6 @@ class VisionPercepts(Struct, frozen=True, kw_only=True):
     lines: FieldLinePercepts = FieldLinePercepts()
     circle: CenterCirclePercepts = CenterCirclePercepts()
     penalty_mark: PenaltyMarkPercepts = PenaltyMarkPercepts()
+    unknown_crossings: int = 0  # crossings seen whose kind L/T/X could not be told
     stage_ms: dict[str, float] = {}
     debug: Any = None

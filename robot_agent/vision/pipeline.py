@@ -33,6 +33,8 @@ from robot_agent.vision.color_classifier import (
     ColorRuleParameters,
     make_classifier,
 )
+from robot_agent.vision.goal_post_detector import GoalPostDetector, GoalPostDetectorParameters
+from robot_agent.vision.line_finder import LineFinder, LineFinderParameters, LineFinderResult
 from robot_agent.vision.percepts import VisionPercepts
 from robot_agent.vision.scan_grid import ScanGrid, ScanGridParameters, build_scan_grid, sample
 from robot_agent.vision.segments import FieldBoundary, Segments, field_boundary, segments_from
@@ -49,7 +51,9 @@ class VisionParameters(Struct, frozen=True, forbid_unknown_fields=True):
     scan_grid: ScanGridParameters = ScanGridParameters()
     colours: ColorRuleParameters = ColorRuleParameters()
     min_field_run: int = 3  # field boundary: last field run of at least this many samples
+    lines: LineFinderParameters = LineFinderParameters()
     ball: BallDetectorParameters = BallDetectorParameters()
+    goal_posts: GoalPostDetectorParameters = GoalPostDetectorParameters()
 
     def __post_init__(self) -> None:
         if not 1 <= self.min_field_run <= 100:
@@ -64,6 +68,7 @@ class VisionDebug:
     classes: np.ndarray  # (N,) class of each grid sample
     segments: Segments
     boundary: FieldBoundary
+    lines: LineFinderResult  # line points, chains, fragments, circle, crossings
 
 
 class VisionPipeline:
@@ -74,7 +79,9 @@ class VisionPipeline:
         self.params = params or VisionParameters()
         self.classifier_name = classifier
         self.classifier = make_classifier(classifier, self.params.colours)
+        self.line_finder = LineFinder(self.params.lines)
         self.ball_detector = BallDetector(self.params.ball)
+        self.goal_post_detector = GoalPostDetector(self.params.goal_posts)
 
     def process(self, image_bgr: np.ndarray, camera: CameraModel,
                 debug: bool = False) -> VisionPercepts:
@@ -98,18 +105,27 @@ class VisionPipeline:
         segments = segments_from(grid, classes)
         boundary = field_boundary(grid, classes, segments, self.params.min_field_run)
         lap("segments")
+        lines = self.line_finder.find(camera, grid, classes, segments, boundary, debug)
+        lap("lines")
         balls = self.ball_detector.detect(image_bgr, camera, grid, classes)
         lap("ball")
+        posts = self.goal_post_detector.detect(image_bgr, camera, grid, classes)
+        lap("goal_posts")
         stage_ms["total"] = sum(stage_ms.values())
         return VisionPercepts(
-            balls=balls, stage_ms=stage_ms,
-            debug=VisionDebug(grid, classes, segments, boundary) if debug else None)
+            balls=balls, goal_posts=posts, crossings=lines.crossing_percepts(),
+            lines=lines.line_percepts(), circle=lines.circle_percepts(),
+            penalty_mark=lines.penalty_mark_percepts(),
+            unknown_crossings=sum(c.kind == "unknown" for c in lines.crossings),
+            stage_ms=stage_ms,
+            debug=VisionDebug(grid, classes, segments, boundary, lines) if debug else None)
 
 
 def draw_debug_layer(image_bgr: np.ndarray, percepts: VisionPercepts,
                      camera: CameraModel) -> np.ndarray:
     """A copy of the image with the debug layer drawn on it: every grid sample in its
-    class colour, the field boundary, and the percepts projected back into the image."""
+    class colour, the line points, the field boundary, and the percepts projected back
+    into the image (field lines as segments, the rest as crosses on the ground)."""
     layer = image_bgr.copy()
     debug = percepts.debug
     if debug is None:
@@ -117,6 +133,8 @@ def draw_debug_layer(image_bgr: np.ndarray, percepts: VisionPercepts,
     for cls, colour in _CLASS_BGR.items():
         chosen = debug.classes == cls
         layer[debug.grid.v_px[chosen], debug.grid.u_px[chosen]] = colour
+    for u, v in np.round(debug.lines.points.pixel_px).astype(int):
+        cv2.circle(layer, (int(u), int(v)), 1, (0, 0, 255), -1)
     if len(debug.boundary.hull_px) >= 2:
         cv2.polylines(layer, [np.round(debug.boundary.hull_px).astype(np.int32)], False,
                       (0, 255, 255), 1)
