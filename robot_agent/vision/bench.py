@@ -78,7 +78,7 @@ class VisionBenchParameters(Struct, frozen=True, forbid_unknown_fields=True):
     motion_blur_px: float = 3.0  # noisy variant
     dark_brightness: float = 0.7  # dark variant
     ball_gate: Gate = Gate(base_mm=150.0, fraction=0.15)
-    crossing_gate: Gate = Gate(base_mm=250.0, fraction=0.15)
+    crossing_gate: Gate = Gate(base_mm=150.0, fraction=0.1)  # crossings lie >= 600 mm apart
     circle_gate: Gate = Gate(base_mm=300.0, fraction=0.15)
     post_gate: Gate = Gate(base_mm=250.0, fraction=0.15)
     mark_gate: Gate = Gate(base_mm=200.0, fraction=0.15)
