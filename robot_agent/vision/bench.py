@@ -15,9 +15,10 @@ objects found, precision the detections that belong to a real object of that typ
 Variants: ``noisy`` adds Gaussian noise (6 levels) and a 3 px motion blur in a random
 direction per frame; ``dark`` scales the light by 0.7 and uses the colour-table-less
 classifier. The scenes depend on the seed and the frame index only, so all variants see
-the same scenes. Timing (``frame_ms_320x240``) is the median wall time of
-``VisionPipeline.process`` per frame (the render is not counted): the median, because
-the bench shares its cores with other work. Everything else is deterministic.
+the same scenes. Timing (``frame_ms_320x240``) is the median CPU time of the thread
+running ``VisionPipeline.process`` per frame (the render is not counted): CPU time and
+the median, because the bench shares its cores with other work; the wall times per
+frame and per stage are in the details. Everything else is deterministic.
 """
 
 from __future__ import annotations
@@ -162,8 +163,8 @@ def random_frame(rng: np.random.Generator, params: VisionBenchParameters,
 
 
 # --------------------------------------------------------------------------- matching
-def match_one_to_one(detections_mm: np.ndarray, truths_mm: np.ndarray, truth_distance_mm: np.ndarray,
-                     gate: Gate) -> list[tuple[int, int]]:
+def match_one_to_one(detections_mm: np.ndarray, truths_mm: np.ndarray,
+                     truth_distance_mm: np.ndarray, gate: Gate) -> list[tuple[int, int]]:
     """(detection, truth) index pairs of a minimum-total-error assignment within the gate."""
     detections = np.asarray(detections_mm, float).reshape(-1, 2)
     truths = np.asarray(truths_mm, float).reshape(-1, 2)
@@ -264,7 +265,8 @@ class VisionTally:
     penalty_marks: TypeTally = field(default_factory=TypeTally)
     robots: TypeTally = field(default_factory=TypeTally)
     unknown_crossings: int = 0  # seen, but of a kind the line finder could not tell
-    frame_ms: list[float] = field(default_factory=list)
+    frame_cpu_ms: list[float] = field(default_factory=list)  # CPU time of the thread
+    frame_wall_ms: list[float] = field(default_factory=list)
     stage_ms: dict[str, list[float]] = field(default_factory=dict)
 
     def add(self, percepts: VisionPercepts, truth: FrameTruth, teams: Sequence[int],
@@ -306,19 +308,22 @@ class VisionTally:
             "center_circle_error_mm_2m": (float(np.mean(near_circle_errors))
                                           if near_circle_errors else None),
             "goal_post_error_rel": self.posts.report()["relative_error_mean"],
-            "frame_ms_320x240": float(np.median(self.frame_ms)) if self.frame_ms else None,
+            "frame_ms_320x240": float(np.median(self.frame_cpu_ms)) if self.frame_cpu_ms else None,
         }
 
     def details(self) -> dict:
-        times = np.array(self.frame_ms) if self.frame_ms else np.zeros(1)
+        cpu = np.array(self.frame_cpu_ms) if self.frame_cpu_ms else np.zeros(1)
+        wall = np.array(self.frame_wall_ms) if self.frame_wall_ms else np.zeros(1)
         return {
             "ball": self.ball.report(), "line_crossings": self.crossings.report(),
             "line_crossings_unknown_kind": self.unknown_crossings,
             "center_circle": self.circle.report(), "goal_posts": self.posts.report(),
             "penalty_marks": self.penalty_marks.report(), "robots": self.robots.report(),
-            "frame_ms": {"mean": float(times.mean()), "median": float(np.median(times)),
-                         "p90": float(np.percentile(times, 90))},
-            "stage_ms_mean": {stage: float(np.mean(values))
+            "frame_cpu_ms": {"mean": float(cpu.mean()), "median": float(np.median(cpu)),
+                             "p90": float(np.percentile(cpu, 90))},
+            "frame_wall_ms": {"mean": float(wall.mean()), "median": float(np.median(wall)),
+                              "p90": float(np.percentile(wall, 90))},
+            "stage_wall_ms_mean": {stage: float(np.mean(values))
                               for stage, values in self.stage_ms.items()},
         }
 
@@ -356,9 +361,10 @@ def bench_vision(frames: int = 1000, seed: int = 0, classifier: ClassifierName =
         image = renderer.render(scene, frame.camera, np.random.default_rng([seed, index, 1]))
         camera = camera_model_from_sensors(frame.camera, renderer.intrinsics, scene.head_yaw_rad,
                                            scene.head_pitch_rad, scene.torso_height_mm)
-        start = time.perf_counter()
+        start_cpu, start_wall = time.thread_time(), time.perf_counter()
         percepts = pipeline.process(image, camera)
-        tally.frame_ms.append((time.perf_counter() - start) * 1000.0)
+        tally.frame_cpu_ms.append((time.thread_time() - start_cpu) * 1000.0)
+        tally.frame_wall_ms.append((time.perf_counter() - start_wall) * 1000.0)
         truth = frame_truth(scene, renderer.camera_model(scene, frame.camera))
         tally.add(percepts, truth, frame.teams, params)
         if progress is not None:

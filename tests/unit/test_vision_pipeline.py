@@ -60,7 +60,8 @@ def test_tableless_classifier_finds_the_ball_in_darker_light():
     image, model = _frame(dark, scene)
     balls = VisionPipeline(classifier="tableless").process(image, model).balls.balls
     assert len(balls) == 1
-    assert np.hypot(balls[0].position_robot_mm[0] - 1200.0, balls[0].position_robot_mm[1] - 100.0) < 60.0
+    x, y = balls[0].position_robot_mm
+    assert np.hypot(x - 1200.0, y - 100.0) < 60.0
 
 
 def test_debug_layer_only_when_requested(renderer):
