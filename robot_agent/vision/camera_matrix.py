@@ -76,3 +76,20 @@ def camera_model_from_joints(camera: CameraName, intrinsics: CameraIntrinsics,
     height = torso_height_from_legs(left_leg_rad, right_leg_rad, roll, pitch)
     return camera_model_from_sensors(camera, intrinsics, head_yaw_rad, head_pitch_rad, height,
                                      roll, pitch)
+
+
+def ground_covariance_robot_mm2(camera: CameraModel, points_robot_mm: np.ndarray,
+                                pixel_sigma_px: float = 1.0) -> np.ndarray:
+    """(N, 3) covariances (xx, xy, yy, mm^2) of ground points measured in the image with
+    ``pixel_sigma_px`` per image axis: the back-projection's Jacobian, from one-pixel
+    differences in u and v (range errors grow with the square of the distance)."""
+    points = np.asarray(points_robot_mm, float).reshape(-1, 2)
+    pixels, _ = camera.project_field_to_pixel(np.column_stack([points, np.zeros(len(points))]))
+    ground_u, _ = camera.back_project_pixel_to_ground(pixels + np.array([1.0, 0.0]))
+    ground_v, _ = camera.back_project_pixel_to_ground(pixels + np.array([0.0, 1.0]))
+    du, dv = ground_u[:, :2] - points, ground_v[:, :2] - points
+    scale = pixel_sigma_px ** 2
+    covariance = scale * np.column_stack([du[:, 0] ** 2 + dv[:, 0] ** 2,
+                                          du[:, 0] * du[:, 1] + dv[:, 0] * dv[:, 1],
+                                          du[:, 1] ** 2 + dv[:, 1] ** 2])
+    return np.where(np.isfinite(covariance), covariance, 1e12)

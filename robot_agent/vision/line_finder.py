@@ -1,0 +1,672 @@
+"""Field lines, the centre circle, line crossings and the penalty mark (report 3.5.3).
+
+1. Line points: white runs on radial scan lines inside the field boundary, with field on
+   both sides (a short blurred transition allowed) and a ground extent that a 50 mm line
+   crossed at a shallow angle can have. The point is the run's centre: the midpoint of a
+   chord through a band lies on the band's centre line, whatever the crossing angle.
+2. Chains: points linked in scan-line order (left to right, each line near to far) to the
+   active chain whose last point is nearest on the ground, within a gap and without a
+   sharp turn in the image: one pass, linear in the points.
+3. Fragments: a chain (or, recursively split at its worst point, a sub-chain) whose image
+   points fit a straight line with bounded mean and maximum error is a line fragment
+   (a ground line is straight in the image); one whose ground tangent direction turns
+   steadily one way at about the centre circle's curvature is a circle fragment.
+   Collinear line fragments are merged when their union still fits.
+4. Centre circle: Levenberg-Marquardt (scipy least_squares, method "lm") of the centre
+   on all circle-fragment points in the robot frame, radius fixed to the rule's, each
+   residual scaled by the point's expected ground error; oriented by a line fragment
+   through the centre (the halfway line), which also gives its two X crossings.
+5. Crossings: pairs of roughly perpendicular line fragments; where their intersection lies
+   on each (near an end, or inside) gives L (end-end), T (end-inside) or X (inside-inside);
+   an end at the image border or too far to be sure makes the kind "unknown".
+6. Penalty mark: a small cluster of line points apart from every line and the circle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from msgspec import Struct
+from scipy.optimize import least_squares
+
+from match_runtime.field import FIELD, FieldDimensions
+from robot_agent.hardware.camera.camera_model import CameraModel
+from robot_agent.representations import LineCrossingPercept, LineCrossingPercepts
+from robot_agent.vision.camera_matrix import ground_covariance_robot_mm2
+from robot_agent.vision.color_classifier import FIELD as FIELD_CLASS
+from robot_agent.vision.color_classifier import OTHER, WHITE
+from robot_agent.vision.percepts import (
+    CenterCirclePercept,
+    CenterCirclePercepts,
+    FieldLinePercepts,
+    FieldLineSegment,
+    PenaltyMarkPercept,
+    PenaltyMarkPercepts,
+)
+from robot_agent.vision.scan_grid import RADIAL, ScanGrid
+from robot_agent.vision.segments import FieldBoundary, Segments
+
+CrossingKind = Literal["L", "T", "X", "unknown"]
+
+
+class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
+    """Thresholds of the line finder (image px, ground mm, degrees)."""
+
+    max_point_extent_mm: float = 700.0  # ground length of a white run that is a line point
+    max_transition_samples: int = 2  # "other" samples allowed between white and field (blur)
+    max_link_mm: float = 450.0  # ground gap between consecutive points of a chain
+    max_link_angle_deg: float = 20.0  # chains do not reach back further (ground bearing)
+    max_turn_deg: float = 35.0  # image turn between consecutive chain steps
+    min_chain_points: int = 3
+    line_mean_error_px: float = 0.8  # line fragment: mean image distance of points to the fit
+    line_max_error_px: float = 2.2  # ... and the largest one
+    min_line_length_mm: float = 250.0
+    circle_radius_tolerance: float = 0.3  # circle fragment: fitted radius within 30 % of the rule's
+    circle_max_error_mm: float = 40.0  # ... and its points this close to it
+    circle_error_per_mm: float = 0.04  # ... plus this fraction of their distance
+    circle_min_arc_deg: float = 25.0  # circle fit: the points span at least this arc
+    circle_max_rms: float = 3.0  # circle fit: RMS of the scaled residuals
+    middle_line_max_offset_mm: float = 200.0  # halfway line passes this close to the centre
+    group_angle_deg: float = 6.0  # fragments of one field line: directions this close
+    group_offset_mm: float = 60.0  # ... ends this close to the longest one's line
+    group_offset_per_mm: float = 0.03  # ... plus this fraction of their distance
+    crossing_min_angle_deg: float = 60.0  # crossing lines meet at least this steeply
+    max_crossing_distance_mm: float = 4500.0  # farther crossings are "unknown"
+    end_tolerance_mm: float = 180.0  # an intersection this close to an end is at the end
+    end_tolerance_per_mm: float = 0.04  # ... plus this fraction of its distance
+    max_extension_mm: float = 400.0  # intersections further beyond an end are no crossing
+    open_border_px: float = 6.0  # an end this close to the image border may go on
+    max_sure_distance_mm: float = 5000.0  # ends further away may go on (too thin to see)
+    mark_max_extent_mm: float = 200.0  # penalty mark: its points within this extent
+    mark_min_points: int = 2
+    mark_min_clearance_mm: float = 350.0  # ... and this far from every line and the circle
+    pixel_sigma_px: float = 0.7  # image error of a line point (covariances)
+
+    def __post_init__(self) -> None:
+        for name in self.__struct_fields__:
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0")
+        if self.min_chain_points < 2 or self.mark_min_points < 1:
+            raise ValueError("min_chain_points must be >= 2 and mark_min_points >= 1")
+        if not self.line_mean_error_px <= self.line_max_error_px:
+            raise ValueError("line_mean_error_px must not exceed line_max_error_px")
+        if not 0.0 < self.circle_radius_tolerance < 1.0:
+            raise ValueError("circle_radius_tolerance must be within (0, 1)")
+        if not 0.0 < self.crossing_min_angle_deg <= 90.0:
+            raise ValueError("crossing_min_angle_deg must be within (0, 90]")
+        if self.pixel_sigma_px <= 0.0:
+            raise ValueError("pixel_sigma_px must be > 0")
+
+
+@dataclass(frozen=True)
+class LinePoints:
+    """Centres of the white runs that may be field lines, in scan-line order."""
+
+    line: np.ndarray  # (P,) scan line index
+    pixel_px: np.ndarray  # (P, 2) float
+    ground_robot_mm: np.ndarray  # (P, 2)
+
+    def __len__(self) -> int:
+        return len(self.line)
+
+
+@dataclass(frozen=True)
+class LineFragment:
+    """A straight piece: image fit through its points, ends back-projected on the ground."""
+
+    points: np.ndarray  # indices into LinePoints, in chain order
+    start_robot_mm: np.ndarray  # (2,)
+    end_robot_mm: np.ndarray
+    start_open: bool  # the line may go on beyond this end (image border, far away)
+    end_open: bool
+
+    @property
+    def direction(self) -> np.ndarray:
+        delta = self.end_robot_mm - self.start_robot_mm
+        return delta / max(float(np.hypot(*delta)), 1e-9)
+
+    @property
+    def length_mm(self) -> float:
+        return float(np.hypot(*(self.end_robot_mm - self.start_robot_mm)))
+
+
+@dataclass(frozen=True)
+class Crossing:
+    position_robot_mm: np.ndarray
+    covariance_robot_mm2: tuple[float, float, float]
+    kind: CrossingKind
+
+
+@dataclass(frozen=True)
+class CenterCircle:
+    centre_robot_mm: np.ndarray
+    covariance_robot_mm2: tuple[float, float, float]
+    orientation_robot_rad: float | None  # halfway line direction (mod pi) when seen
+    points: np.ndarray  # indices into LinePoints used in the fit
+
+
+@dataclass(frozen=True)
+class LineFinderResult:
+    points: LinePoints
+    chains: list[np.ndarray]
+    lines: list[LineFragment]
+    circle_fragments: list[np.ndarray]
+    crossings: list[Crossing]
+    circle: CenterCircle | None
+    penalty_mark_robot_mm: np.ndarray | None
+    penalty_mark_covariance_robot_mm2: tuple[float, float, float] | None = None
+    debug: dict = field(default_factory=dict)
+
+    def line_percepts(self) -> FieldLinePercepts:
+        return FieldLinePercepts(lines=tuple(
+            FieldLineSegment(start_robot_mm=_vec(f.start_robot_mm), end_robot_mm=_vec(f.end_robot_mm))
+            for f in self.lines))
+
+    def crossing_percepts(self) -> LineCrossingPercepts:
+        """The crossings of known kind (unknown ones are left out)."""
+        return LineCrossingPercepts(crossings=tuple(
+            LineCrossingPercept(position_robot_mm=_vec(c.position_robot_mm),
+                                covariance_robot_mm2=c.covariance_robot_mm2, kind=c.kind)
+            for c in self.crossings if c.kind != "unknown"))
+
+    def circle_percepts(self) -> CenterCirclePercepts:
+        if self.circle is None:
+            return CenterCirclePercepts()
+        return CenterCirclePercepts(circle=CenterCirclePercept(
+            position_robot_mm=_vec(self.circle.centre_robot_mm),
+            covariance_robot_mm2=self.circle.covariance_robot_mm2,
+            orientation_robot_rad=self.circle.orientation_robot_rad))
+
+    def penalty_mark_percepts(self) -> PenaltyMarkPercepts:
+        if self.penalty_mark_robot_mm is None:
+            return PenaltyMarkPercepts()
+        return PenaltyMarkPercepts(mark=PenaltyMarkPercept(
+            position_robot_mm=_vec(self.penalty_mark_robot_mm),
+            covariance_robot_mm2=self.penalty_mark_covariance_robot_mm2))
+
+
+def _vec(point) -> tuple[float, float]:
+    return (float(point[0]), float(point[1]))
+
+
+def _cov(matrix: np.ndarray) -> tuple[float, float, float]:
+    return (float(matrix[0, 0]), float(matrix[0, 1]), float(matrix[1, 1]))
+
+
+# --------------------------------------------------------------------------- 1. line points
+def line_points(grid: ScanGrid, segments: Segments, boundary: FieldBoundary,
+                params: LineFinderParameters) -> LinePoints:
+    """White runs with field on both sides (vectorised over all segments)."""
+    count = len(segments)
+    if count < 3:
+        return LinePoints(np.empty(0, np.int64), np.empty((0, 2)), np.empty((0, 2)))
+    cls, line, length = segments.cls, segments.line, segments.length
+    index = np.arange(count)
+
+    def neighbour_is_field(step: int) -> np.ndarray:
+        """The neighbouring segment (step -1 before, +1 after) is field, or a short
+        transition followed by field, on the same scan line."""
+        first = np.clip(index + step, 0, count - 1)
+        second = np.clip(index + 2 * step, 0, count - 1)
+        direct = (cls[first] == FIELD_CLASS) & (line[first] == line)
+        via = ((cls[first] == OTHER) & (length[first] <= params.max_transition_samples)
+               & (line[first] == line) & (cls[second] == FIELD_CLASS) & (line[second] == line))
+        return (direct | via) & (first != index)
+
+    candidate = ((cls == WHITE) & (grid.line_kind[line] == RADIAL)
+                 & (segments.end - 1 <= boundary.last_field_sample[line])
+                 & neighbour_is_field(-1) & neighbour_is_field(1))
+    chosen = np.flatnonzero(candidate)
+    first, last = segments.start[chosen], segments.end[chosen] - 1
+    ground = grid.ground_robot_mm
+    extent = np.hypot(*(ground[last] - ground[first]).T)
+    ok = np.isfinite(extent) & (extent <= params.max_point_extent_mm)
+    chosen, first, last = chosen[ok], first[ok], last[ok]
+    pixel = 0.5 * (np.column_stack([grid.u_px[first], grid.v_px[first]])
+                   + np.column_stack([grid.u_px[last], grid.v_px[last]])).astype(float)
+    return LinePoints(line[chosen], pixel, 0.5 * (ground[first] + ground[last]))
+
+
+# --------------------------------------------------------------------------- 2. chains
+def link_chains(points: LinePoints, grid: ScanGrid, params: LineFinderParameters,
+                ) -> list[np.ndarray]:
+    """Chains of point indices in scan-line order (one pass over the points)."""
+    max_link2 = params.max_link_mm ** 2
+    max_back = math.radians(params.max_link_angle_deg)
+    cos_turn = math.cos(math.radians(params.max_turn_deg))
+    angles = grid.line_angle_rad[points.line].tolist()
+    lines = points.line.tolist()
+    gx, gy = points.ground_robot_mm[:, 0].tolist(), points.ground_robot_mm[:, 1].tolist()
+    pu, pv = points.pixel_px[:, 0].tolist(), points.pixel_px[:, 1].tolist()
+    chains: list[list[int]] = []
+    active: list[int] = []  # chain indices that may still grow
+    for i in range(len(lines)):
+        best, best_d2 = -1, max_link2
+        still_active = []
+        for c in active:
+            chain = chains[c]
+            last = chain[-1]
+            behind = angles[last] - angles[i]  # lines run left to right: decreasing angle
+            if behind > max_back or behind < -math.pi:
+                continue  # too far behind: the chain is finished
+            still_active.append(c)
+            if lines[last] == lines[i]:
+                continue
+            d2 = (gx[i] - gx[last]) ** 2 + (gy[i] - gy[last]) ** 2
+            if d2 >= best_d2:
+                continue
+            if len(chain) >= 2:
+                prev = chain[-2]
+                au, av = pu[last] - pu[prev], pv[last] - pv[prev]
+                bu, bv = pu[i] - pu[last], pv[i] - pv[last]
+                norm = math.hypot(au, av) * math.hypot(bu, bv)
+                if norm > 0.0 and (au * bu + av * bv) < cos_turn * norm:
+                    continue
+            best, best_d2 = c, d2
+        active = still_active
+        if best >= 0:
+            chains[best].append(i)
+        else:
+            chains.append([i])
+            active.append(len(chains) - 1)
+    return [np.array(c) for c in chains if len(c) >= params.min_chain_points]
+
+
+# --------------------------------------------------------------------------- 3. fragments
+def _image_line_fit(pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Total least squares: (centroid, unit direction, |distances| of the points); the
+    principal axis of the 2x2 scatter in closed form."""
+    centroid = pixels.mean(axis=0)
+    centred = pixels - centroid
+    sxx, sxy, syy = (centred[:, 0] ** 2).sum(), (centred[:, 0] * centred[:, 1]).sum(), \
+        (centred[:, 1] ** 2).sum()
+    angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    direction = np.array([math.cos(angle), math.sin(angle)])
+    return centroid, direction, np.abs(centred[:, 1] * direction[0] - centred[:, 0] * direction[1])
+
+
+def fits_line(pixels: np.ndarray, params: LineFinderParameters) -> bool:
+    """Bounded mean and maximum image distance of the points to their fitted line."""
+    if len(pixels) < 2:
+        return False
+    _, _, error = _image_line_fit(pixels)
+    return bool(error.mean() <= params.line_mean_error_px and error.max() <= params.line_max_error_px)
+
+
+def _algebraic_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Kasa fit: centre and radius minimising the algebraic circle error."""
+    x, y = points[:, 0], points[:, 1]
+    design = np.column_stack([x, y, np.ones(len(x))])
+    solution, *_ = np.linalg.lstsq(design, x * x + y * y, rcond=None)
+    centre = solution[:2] / 2.0
+    radius_sq = solution[2] + centre @ centre
+    return centre, math.sqrt(radius_sq) if radius_sq > 0.0 else math.inf
+
+
+def is_circle_fragment(ground: np.ndarray, params: LineFinderParameters,
+                       radius_mm: float) -> bool:
+    """Tangent directions turning steadily one way, at about the circle's curvature."""
+    if len(ground) < 4:
+        return False
+    steps = np.diff(ground, axis=0)
+    heading = np.unwrap(np.arctan2(steps[:, 1], steps[:, 0]))
+    turns = np.diff(heading)
+    total = heading[-1] - heading[0]
+    if abs(total) < math.radians(8.0) or np.mean(np.sign(turns) == np.sign(total)) < 0.7:
+        return False
+    centre, radius = _algebraic_circle(ground)
+    if abs(radius - radius_mm) > params.circle_radius_tolerance * radius_mm:
+        return False
+    return points_on_circle(ground, centre, radius, params)
+
+
+def points_on_circle(ground: np.ndarray, centre: np.ndarray, radius_mm: float,
+                     params: LineFinderParameters) -> bool:
+    """Every point within the (distance-dependent) tolerance of the circle."""
+    error = np.abs(np.hypot(*(ground - centre).T) - radius_mm)
+    tolerance = params.circle_max_error_mm + params.circle_error_per_mm * np.hypot(*ground.T)
+    return bool(np.all(error <= tolerance))
+
+
+def split_fragments(chain: np.ndarray, points: LinePoints, params: LineFinderParameters,
+                    radius_mm: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """(line sub-chains, circle sub-chains): a chain that is neither is split at its
+    point farthest from the chord of its ends, recursively."""
+    lines: list[np.ndarray] = []
+    circles: list[np.ndarray] = []
+    pending = [chain]
+    while pending:
+        part = pending.pop()
+        if len(part) < params.min_chain_points:
+            continue
+        pixels = points.pixel_px[part]
+        if is_circle_fragment(points.ground_robot_mm[part], params, radius_mm):
+            circles.append(part)
+            continue
+        if fits_line(pixels, params):
+            lines.append(part)
+            continue
+        chord = pixels[-1] - pixels[0]
+        normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-9)
+        worst = int(np.argmax(np.abs((pixels - pixels[0]) @ normal)))
+        worst = min(max(worst, 1), len(part) - 2)
+        pending += [part[:worst + 1], part[worst:]]
+    return lines, circles
+
+
+def _is_open(camera: CameraModel, pixel: np.ndarray, ground: np.ndarray,
+             params: LineFinderParameters) -> bool:
+    k = camera.intrinsics
+    margin = params.open_border_px
+    near_border = (pixel[0] < margin or pixel[1] < margin or pixel[0] > k.width_px - 1 - margin
+                   or pixel[1] > k.height_px - 1 - margin)
+    return bool(near_border or float(np.hypot(*ground)) > params.max_sure_distance_mm)
+
+
+def make_fragment(part: np.ndarray, points: LinePoints, camera: CameraModel,
+                  params: LineFinderParameters) -> LineFragment | None:
+    """Ends = the extreme points projected on the image fit, back-projected to the ground."""
+    pixels = points.pixel_px[part]
+    centroid, direction, _ = _image_line_fit(pixels)
+    along = (pixels - centroid) @ direction
+    ends_px = centroid + np.array([along.min(), along.max()])[:, None] * direction
+    ground, valid = camera.back_project_pixel_to_ground(ends_px)
+    if not valid.all():
+        return None
+    start, end = ground[0, :2], ground[1, :2]
+    if float(np.hypot(*(end - start))) < params.min_line_length_mm:
+        return None
+    return LineFragment(part, start, end, _is_open(camera, ends_px[0], start, params),
+                        _is_open(camera, ends_px[1], end, params))
+
+
+def merge_fragments(parts: list[np.ndarray], points: LinePoints,
+                    params: LineFinderParameters) -> list[np.ndarray]:
+    """Greedily unite line sub-chains whose union still fits one image line (tried only
+    when one's centroid lies near the other's line)."""
+    parts = sorted(parts, key=len, reverse=True)
+    merged: list[np.ndarray] = []
+    fits: list[tuple[np.ndarray, np.ndarray]] = []
+    for part in parts:
+        centroid, direction, _ = _image_line_fit(points.pixel_px[part])
+        for index, existing in enumerate(merged):
+            other_centroid, other_direction = fits[index]
+            offset = centroid - other_centroid
+            if abs(offset[0] * other_direction[1] - offset[1] * other_direction[0]) \
+                    > 2.0 * params.line_max_error_px:
+                continue
+            union = np.concatenate([existing, part])
+            if fits_line(points.pixel_px[union], params):
+                merged[index] = union
+                fits[index] = _image_line_fit(points.pixel_px[union])[:2]
+                break
+        else:
+            merged.append(part)
+            fits.append((centroid, direction))
+    return merged
+
+
+def group_fragments(fragments: list[LineFragment], params: LineFinderParameters,
+                    ) -> list[LineFragment]:
+    """Fragments on one ground line (a field line broken by a crossing, an occluder or
+    missing thin pieces) as one fragment spanning all of them; its ends are open when
+    the extreme member's end is."""
+    groups: list[list[LineFragment]] = []
+    max_angle = math.radians(params.group_angle_deg)
+    for fragment in sorted(fragments, key=lambda f: f.length_mm, reverse=True):
+        for group in groups:
+            reference = group[0]
+            if abs(float(np.cross(reference.direction, fragment.direction))) > math.sin(max_angle):
+                continue
+            ends = np.array([fragment.start_robot_mm, fragment.end_robot_mm])
+            offset = np.abs(np.cross(reference.direction, ends - reference.start_robot_mm))
+            tolerance = params.group_offset_mm + params.group_offset_per_mm * np.hypot(*ends.T)
+            if np.all(offset <= tolerance):
+                group.append(fragment)
+                break
+        else:
+            groups.append([fragment])
+    merged = []
+    for group in groups:
+        reference = group[0]
+        if len(group) == 1:
+            merged.append(reference)
+            continue
+        ends = [(_position_on(reference, f.start_robot_mm), f.start_open) for f in group]
+        ends += [(_position_on(reference, f.end_robot_mm), f.end_open) for f in group]
+        low, high = min(ends), max(ends)
+        merged.append(LineFragment(np.concatenate([f.points for f in group]),
+                                   reference.start_robot_mm + low[0] * reference.direction,
+                                   reference.start_robot_mm + high[0] * reference.direction,
+                                   low[1], high[1]))
+    return merged
+
+
+# --------------------------------------------------------------------------- 4. circle
+def _point_sigma_mm(ground: np.ndarray) -> np.ndarray:
+    """Expected ground error of a line point (grows with distance)."""
+    return 15.0 + 0.03 * np.hypot(*ground.T)
+
+
+def fit_center_circle(ground: np.ndarray, radius_mm: float, params: LineFinderParameters,
+                      ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(centre, 2x2 covariance) by Levenberg-Marquardt with the radius fixed, or None
+    when the points span too short an arc or do not fit."""
+    if len(ground) < 4:
+        return None
+    centre0, radius0 = _algebraic_circle(ground)
+    if not math.isfinite(radius0) or abs(radius0 - radius_mm) > params.circle_radius_tolerance * radius_mm:
+        # Start on the concave side of the points at the rule's radius.
+        chord = ground[-1] - ground[0]
+        normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-9)
+        middle = ground[len(ground) // 2]
+        side = np.sign((centre0 - middle) @ normal) if math.isfinite(radius0) else 1.0
+        centre0 = middle + (side or 1.0) * radius_mm * normal
+    sigma = _point_sigma_mm(ground)
+
+    def residuals(centre: np.ndarray) -> np.ndarray:
+        return (np.hypot(*(ground - centre).T) - radius_mm) / sigma
+
+    def jacobian(centre: np.ndarray) -> np.ndarray:
+        offset = ground - centre
+        distance = np.maximum(np.hypot(*offset.T), 1e-9)
+        return -offset / (distance * sigma)[:, None]
+
+    result = least_squares(residuals, centre0, jac=jacobian, method="lm")
+    centre = result.x
+    rms = float(np.sqrt(np.mean(result.fun ** 2)))
+    bearing = np.arctan2(*(ground - centre).T[::-1])
+    arc = _angular_span(bearing)
+    if rms > params.circle_max_rms or arc < math.radians(params.circle_min_arc_deg):
+        return None
+    jacobian = result.jac
+    scale = max(rms ** 2, 1.0)
+    covariance = np.linalg.pinv(jacobian.T @ jacobian) * scale
+    return centre, covariance
+
+
+def _angular_span(bearing_rad: np.ndarray) -> float:
+    """Smallest arc containing all the bearings."""
+    ordered = np.sort(np.mod(bearing_rad, 2.0 * math.pi))
+    gaps = np.diff(np.append(ordered, ordered[0] + 2.0 * math.pi))
+    return float(2.0 * math.pi - gaps.max())
+
+
+# --------------------------------------------------------------------------- 5. crossings
+def _position_on(fragment: LineFragment, point: np.ndarray) -> float:
+    return float((point - fragment.start_robot_mm) @ fragment.direction)
+
+
+def classify_crossing(first: LineFragment, second: LineFragment,
+                      params: LineFinderParameters) -> tuple[np.ndarray, CrossingKind] | None:
+    """Intersection and kind of two fragments, None when they do not cross."""
+    d1, d2 = first.direction, second.direction
+    sine = abs(float(d1[0] * d2[1] - d1[1] * d2[0]))
+    if sine < math.sin(math.radians(params.crossing_min_angle_deg)):
+        return None
+    # first.start + s d1 = second.start + t d2
+    matrix = np.column_stack([d1, -d2])
+    s, _ = np.linalg.solve(matrix, second.start_robot_mm - first.start_robot_mm)
+    point = first.start_robot_mm + s * d1
+    tolerance = params.end_tolerance_mm + params.end_tolerance_per_mm * float(np.hypot(*point))
+    kinds = []
+    for fragment in (first, second):
+        along = _position_on(fragment, point)
+        if along < -params.max_extension_mm or along > fragment.length_mm + params.max_extension_mm:
+            return None
+        at_start, at_end = along <= tolerance, along >= fragment.length_mm - tolerance
+        if at_start and at_end:
+            return None  # too short to tell
+        if at_start or at_end:
+            kinds.append("open" if (fragment.start_open if at_start else fragment.end_open)
+                         else "end")
+        else:
+            kinds.append("inside")
+    if "open" in kinds or float(np.hypot(*point)) > params.max_crossing_distance_mm:
+        return point, "unknown"
+    ends = kinds.count("end")
+    return point, ("L" if ends == 2 else "T" if ends == 1 else "X")
+
+
+# --------------------------------------------------------------------------- the finder
+class LineFinder:
+    """Everything above for one image; no state between images."""
+
+    def __init__(self, params: LineFinderParameters | None = None,
+                 field_dimensions: FieldDimensions = FIELD) -> None:
+        self.params = params or LineFinderParameters()
+        self.field = field_dimensions
+        self.radius_mm = field_dimensions.centre_circle_diameter_mm / 2.0
+
+    def find(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray,
+             segments: Segments, boundary: FieldBoundary, debug: bool = False,
+             ) -> LineFinderResult:
+        params = self.params
+        points = line_points(grid, segments, boundary, params)
+        chains = link_chains(points, grid, params) if len(points) else []
+        line_parts: list[np.ndarray] = []
+        circle_parts: list[np.ndarray] = []
+        for chain in chains:
+            lines, circles = split_fragments(chain, points, params, self.radius_mm)
+            line_parts += lines
+            circle_parts += circles
+        line_parts = merge_fragments(line_parts, points, params)
+        circle = self._circle(points, circle_parts, line_parts)
+        fragments = [f for f in (make_fragment(p, points, camera, params) for p in line_parts)
+                     if f is not None]
+        if circle is not None:
+            fragments = [f for f in fragments if not self._on_circle(f, points, circle)]
+        fragments = group_fragments(fragments, params)
+        middle = self._middle_line(fragments, circle)
+        if circle is not None and middle is not None:
+            circle = CenterCircle(circle.centre_robot_mm, circle.covariance_robot_mm2,
+                                  float(math.atan2(middle.direction[1], middle.direction[0])),
+                                  circle.points)
+        crossings = self._crossings(fragments, circle, middle, camera)
+        mark, mark_cov = self._penalty_mark(points, line_parts, circle_parts, fragments, circle,
+                                            camera)
+        return LineFinderResult(points, chains, fragments, circle_parts, crossings, circle,
+                                mark, mark_cov,
+                                {"points": points, "chains": chains} if debug else {})
+
+    # ----------------------------------------------------------------- circle
+    def _circle(self, points: LinePoints, circle_parts: list[np.ndarray],
+                line_parts: list[np.ndarray]) -> CenterCircle | None:
+        if not circle_parts:
+            return None
+        used = np.concatenate(circle_parts)
+        fit = fit_center_circle(points.ground_robot_mm[used], self.radius_mm, self.params)
+        if fit is None:
+            return None
+        centre, _ = fit
+        # Short straight-looking pieces of the circle join a refit.
+        extra = [p for p in line_parts if self._points_on_circle(points.ground_robot_mm[p], centre)]
+        if extra:
+            used = np.concatenate([used, *extra])
+            fit = fit_center_circle(points.ground_robot_mm[used], self.radius_mm, self.params) or fit
+        centre, covariance = fit
+        return CenterCircle(centre, _cov(covariance), None, used)
+
+    def _points_on_circle(self, ground: np.ndarray, centre: np.ndarray) -> bool:
+        return points_on_circle(ground, centre, self.radius_mm, self.params)
+
+    def _on_circle(self, fragment: LineFragment, points: LinePoints, circle: CenterCircle) -> bool:
+        return self._points_on_circle(points.ground_robot_mm[fragment.points], circle.centre_robot_mm)
+
+    def _middle_line(self, fragments: list[LineFragment], circle: CenterCircle | None,
+                     ) -> LineFragment | None:
+        if circle is None:
+            return None
+        best, best_offset = None, self.params.middle_line_max_offset_mm
+        for fragment in fragments:
+            d = fragment.direction
+            offset = abs(float(np.cross(d, circle.centre_robot_mm - fragment.start_robot_mm)))
+            if offset < best_offset:
+                best, best_offset = fragment, offset
+        return best
+
+    # ----------------------------------------------------------------- crossings
+    def _crossings(self, fragments: list[LineFragment], circle: CenterCircle | None,
+                   middle: LineFragment | None, camera: CameraModel) -> list[Crossing]:
+        found: list[tuple[np.ndarray, CrossingKind]] = []
+        for i, first in enumerate(fragments):
+            for second in fragments[i + 1:]:
+                crossing = classify_crossing(first, second, self.params)
+                if crossing is not None:
+                    found.append(crossing)
+        if circle is not None and middle is not None:
+            k = camera.intrinsics
+            for sign in (-1.0, 1.0):
+                point = circle.centre_robot_mm + sign * self.radius_mm * middle.direction
+                pixel, in_front = camera.project_field_to_pixel(np.array([*point, 0.0]))
+                if in_front and k.in_image(pixel):
+                    found.append((point, "X"))
+        if not found:
+            return []
+        positions = np.array([p for p, _ in found])
+        covariances = ground_covariance_robot_mm2(camera, positions, self.params.pixel_sigma_px)
+        return [Crossing(p, tuple(float(c) for c in cov), kind)
+                for (p, kind), cov in zip(found, covariances)]
+
+    # ----------------------------------------------------------------- penalty mark
+    def _penalty_mark(self, points: LinePoints, line_parts: list[np.ndarray],
+                      circle_parts: list[np.ndarray], fragments: list[LineFragment],
+                      circle: CenterCircle | None, camera: CameraModel,
+                      ) -> tuple[np.ndarray | None, tuple[float, float, float] | None]:
+        params = self.params
+        if not len(points):
+            return None, None
+        taken = np.zeros(len(points), bool)
+        for part in (*line_parts, *circle_parts):
+            taken[part] = True
+        free = np.flatnonzero(~taken)
+        ground = points.ground_robot_mm
+        best = None
+        for seed in free:
+            near = free[np.hypot(*(ground[free] - ground[seed]).T) <= params.mark_max_extent_mm]
+            if len(near) < params.mark_min_points:
+                continue
+            centre = ground[near].mean(axis=0)
+            if np.any(np.hypot(*(ground[near] - centre).T) > params.mark_max_extent_mm / 2.0):
+                continue
+            if best is None or len(near) > len(best):
+                best = near
+        if best is None:
+            return None, None
+        centre = ground[best].mean(axis=0)
+        clearance = params.mark_min_clearance_mm
+        for fragment in fragments:
+            along = np.clip(_position_on(fragment, centre), 0.0, fragment.length_mm)
+            if np.hypot(*(fragment.start_robot_mm + along * fragment.direction - centre)) < clearance:
+                return None, None
+        if circle is not None and abs(np.hypot(*(centre - circle.centre_robot_mm)) - self.radius_mm) \
+                < clearance:
+            return None, None
+        others = ground[taken]
+        if len(others) and np.hypot(*(others - centre).T).min() < clearance:
+            return None, None
+        covariance = ground_covariance_robot_mm2(camera, centre[None], params.pixel_sigma_px)[0]
+        return centre, tuple(float(c) for c in covariance)
