@@ -78,3 +78,20 @@ def test_debug_layer_only_when_requested(renderer):
     layer = draw_debug_layer(image, percepts, model)
     assert layer.shape == image.shape and np.any(layer != image)
     assert np.array_equal(image, renderer.render(scene, "top"))  # the input is untouched
+
+
+def test_circle_crossings_lines_and_posts_reach_the_percepts(renderer):
+    # 2 m before the centre circle, looking at it and the far goal.
+    image, model = _frame(renderer, CameraScene(-2000.0, 0.0, 0.0, head_pitch_rad=0.25))
+    percepts = VisionPipeline().process(image, model)
+    circle = percepts.circle.circle
+    assert circle is not None
+    assert np.hypot(circle.position_robot_mm[0] - 2000.0, circle.position_robot_mm[1]) < 100.0
+    assert abs(abs(circle.orientation_robot_rad) - math.pi / 2) < 0.1  # the halfway line
+    crossings = sorted((c.position_robot_mm[1], c.kind) for c in percepts.crossings.crossings)
+    assert [kind for _, kind in crossings] == ["X", "X"]
+    assert crossings[0][0] == pytest.approx(-750.0, abs=100.0)
+    assert percepts.lines.lines  # the halfway line
+    sides = sorted(p.side for p in percepts.goal_posts.posts)
+    assert sides == ["left", "right"]
+    assert {"lines", "goal_posts"} <= set(percepts.stage_ms)
