@@ -192,6 +192,11 @@ def _vec(point) -> tuple[float, float]:
     return (float(point[0]), float(point[1]))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z of the cross product of 2D vectors (b may be (N, 2))."""
+    return a[0] * b[..., 1] - a[1] * b[..., 0]
+
+
 def _cov(matrix: np.ndarray) -> tuple[float, float, float]:
     return (float(matrix[0, 0]), float(matrix[0, 1]), float(matrix[1, 1]))
 
@@ -419,10 +424,10 @@ def group_fragments(fragments: list[LineFragment], params: LineFinderParameters,
     for fragment in sorted(fragments, key=lambda f: f.length_mm, reverse=True):
         for group in groups:
             reference = group[0]
-            if abs(float(np.cross(reference.direction, fragment.direction))) > math.sin(max_angle):
+            if abs(float(_cross(reference.direction, fragment.direction))) > math.sin(max_angle):
                 continue
             ends = np.array([fragment.start_robot_mm, fragment.end_robot_mm])
-            offset = np.abs(np.cross(reference.direction, ends - reference.start_robot_mm))
+            offset = np.abs(_cross(reference.direction, ends - reference.start_robot_mm))
             tolerance = params.group_offset_mm + params.group_offset_per_mm * np.hypot(*ends.T)
             if np.all(offset <= tolerance):
                 group.append(fragment)
@@ -458,7 +463,11 @@ def fit_center_circle(ground: np.ndarray, radius_mm: float, params: LineFinderPa
     if len(ground) < 4:
         return None
     centre0, radius0 = _algebraic_circle(ground)
-    if not math.isfinite(radius0) or abs(radius0 - radius_mm) > params.circle_radius_tolerance * radius_mm:
+    wrong_radius = not math.isfinite(radius0) or \
+        abs(radius0 - radius_mm) > params.circle_radius_tolerance * radius_mm
+    if wrong_radius and _angular_span(np.arctan2(*(ground - centre0).T[::-1])) > math.pi / 3.0:
+        return None  # an arc this wide measures its radius: not the centre circle
+    if wrong_radius:
         # Start on the concave side of the points at the rule's radius.
         chord = ground[-1] - ground[0]
         normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-9)
@@ -603,7 +612,7 @@ class LineFinder:
         best, best_offset = None, self.params.middle_line_max_offset_mm
         for fragment in fragments:
             d = fragment.direction
-            offset = abs(float(np.cross(d, circle.centre_robot_mm - fragment.start_robot_mm)))
+            offset = abs(float(_cross(d, circle.centre_robot_mm - fragment.start_robot_mm)))
             if offset < best_offset:
                 best, best_offset = fragment, offset
         return best

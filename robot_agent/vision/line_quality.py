@@ -20,7 +20,6 @@ import time
 
 import numpy as np
 
-from match_runtime.field import FIELD
 from robot_agent.hardware.camera import CameraImageParameters, CameraRenderer, CameraScene
 from robot_agent.hardware.camera.renderer import random_scene
 from robot_agent.vision.camera_matrix import camera_model_from_sensors

@@ -1,0 +1,64 @@
+"""Centre circle: LM fit on synthetic points, circle fragments, rendered circle."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.hardware.camera import CameraScene
+from robot_agent.vision.line_finder import LineFinderParameters, fit_center_circle, is_circle_fragment
+
+PARAMS = LineFinderParameters()
+RADIUS = 750.0
+
+
+def _arc(centre, start_deg, end_deg, count=25, noise_mm=0.0, seed=0):
+    angles = np.radians(np.linspace(start_deg, end_deg, count))
+    points = np.asarray(centre) + RADIUS * np.column_stack([np.cos(angles), np.sin(angles)])
+    return points + np.random.default_rng(seed).normal(0.0, noise_mm, points.shape)
+
+
+@pytest.mark.parametrize("centre,arc", [((1500.0, 300.0), (120.0, 240.0)),
+                                        ((2000.0, -800.0), (90.0, 180.0)),
+                                        ((800.0, 0.0), (0.0, 360.0))])
+def test_lm_fit_recovers_the_centre_from_noisy_points(centre, arc):
+    points = _arc(centre, *arc, noise_mm=10.0)
+    fit = fit_center_circle(points, RADIUS, PARAMS)
+    assert fit is not None
+    found, covariance = fit
+    assert np.hypot(*(found - centre)) < 20.0
+    assert np.all(np.linalg.eigvalsh(covariance) > 0.0)
+
+
+def test_short_arcs_and_wrong_radii_are_refused():
+    assert fit_center_circle(_arc((1500.0, 0.0), 170.0, 180.0, count=8), RADIUS, PARAMS) is None
+    small = 0.5 * (_arc((0.0, 0.0), 100.0, 260.0) - 0.0) + np.array([1200.0, 0.0])
+    assert fit_center_circle(small, RADIUS, PARAMS) is None  # a 375 mm circle does not fit
+
+
+def test_wider_arcs_give_smaller_covariance():
+    narrow = fit_center_circle(_arc((1500.0, 0.0), 150.0, 210.0, noise_mm=10.0), RADIUS, PARAMS)
+    wide = fit_center_circle(_arc((1500.0, 0.0), 90.0, 270.0, noise_mm=10.0), RADIUS, PARAMS)
+    assert np.trace(wide[1]) < np.trace(narrow[1])
+
+
+def test_circle_fragment_needs_a_steady_turn_at_the_circle_curvature():
+    assert is_circle_fragment(_arc((1500.0, 0.0), 140.0, 200.0, count=10), PARAMS, RADIUS)
+    line = np.column_stack([np.full(10, 1500.0), np.linspace(-500.0, 500.0, 10)])
+    assert not is_circle_fragment(line, PARAMS, RADIUS)
+    tight = 0.3 * _arc((0.0, 0.0), 140.0, 260.0, count=10) + np.array([1500.0, 0.0])
+    assert not is_circle_fragment(tight, PARAMS, RADIUS)
+
+
+def test_rendered_centre_circle_is_found_within_100_mm_at_2_m():
+    from test_vision_lines import _find  # same rendering helper
+
+    for x, y, theta, pitch in ((-2000.0, 0.0, 0.0, 0.3), (0.0, -1700.0, math.pi / 2, 0.35),
+                               (1200.0, 1200.0, -0.75 * math.pi, 0.4)):
+        scene = CameraScene(x, y, theta, head_pitch_rad=pitch)
+        result = _find(scene)
+        assert result.circle is not None
+        c, s = math.cos(scene.theta_rad), math.sin(scene.theta_rad)
+        truth = np.array([c * -x + s * -y, -s * -x + c * -y])
+        assert np.hypot(*(result.circle.centre_robot_mm - truth)) < 100.0
+        assert result.circle.covariance_robot_mm2[0] > 0.0

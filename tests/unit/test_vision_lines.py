@@ -1,0 +1,136 @@
+"""Line finder: line points, chain linking order, line fit thresholds, rendered lines."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.hardware.camera import CameraImageParameters, CameraRenderer, CameraScene
+from robot_agent.vision.camera_matrix import camera_model_from_sensors
+from robot_agent.vision.color_classifier import FIELD, OTHER, WHITE, make_classifier
+from robot_agent.vision.line_finder import (
+    LineFinder,
+    LineFinderParameters,
+    LinePoints,
+    fits_line,
+    line_points,
+    link_chains,
+    merge_fragments,
+    split_fragments,
+)
+from robot_agent.vision.scan_grid import RADIAL, ScanGrid, build_scan_grid, sample
+from robot_agent.vision.segments import field_boundary, segments_from
+
+PARAMS = LineFinderParameters()
+
+
+def _grid(angles, lengths, ground):
+    lengths = np.asarray(lengths)
+    line_start = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    count = int(line_start[-1])
+    line = np.repeat(np.arange(len(lengths)), lengths)
+    index = np.arange(count) - line_start[line]
+    return ScanGrid((10 * line).astype(np.int32), (200 - index).astype(np.int32), line_start,
+                    np.full(len(lengths), RADIAL, np.uint8), np.asarray(angles, float),
+                    np.asarray(ground, float).reshape(count, 2), 320, 240)
+
+
+def test_line_points_need_field_on_both_sides_inside_the_boundary():
+    f, w, o = FIELD, WHITE, OTHER
+    runs = [[f, f, w, w, f, f, f, f],  # a line point
+            [f, f, w, o, f, f, f, f],  # blurred edge: still one
+            [f, f, w, o, o, o, f, f],  # white next to a robot: no
+            [f, f, f, f, f, w, f, o]]  # beyond the last long field run: no
+    ground = np.array([[1000.0 + 10.0 * i, 0.0] for _ in runs for i in range(8)])
+    grid = _grid(np.zeros(4), [8] * 4, ground)
+    classes = np.array(sum(runs, []), np.uint8)
+    segments = segments_from(grid, classes)
+    boundary = field_boundary(grid, classes, segments)
+    points = line_points(grid, segments, boundary, PARAMS)
+    assert points.line.tolist() == [0, 1]
+    assert points.ground_robot_mm[0] == pytest.approx([1025.0, 0.0])
+    assert points.ground_robot_mm[1] == pytest.approx([1020.0, 0.0])  # the white sample only
+    assert points.pixel_px[0] == pytest.approx([0.0, 197.5])
+
+
+def test_chains_link_in_scan_line_order():
+    angles = np.linspace(0.3, -0.3, 11)  # left to right
+    ground, line = [], []
+    for index, angle in enumerate(angles):  # near line x = 2000 then far line x = 3000
+        for x in (2000.0, 3000.0):
+            ground.append((x, x * math.tan(angle)))
+            line.append(index)
+    ground = np.array(ground)
+    pixels = np.column_stack([-ground[:, 1] / 10.0, 5e5 / ground[:, 0]])
+    points = LinePoints(np.array(line), pixels, ground)
+    grid = _grid(angles, [1] * len(angles), np.zeros((len(angles), 2)))
+    chains = link_chains(points, grid, PARAMS)
+    assert [c.tolist() for c in chains] == [list(range(0, 22, 2)), list(range(1, 22, 2))]
+    # A gap wider than max_link_mm ends a chain.
+    short = link_chains(points, grid, LineFinderParameters(max_link_mm=100.0))
+    assert all(len(c) < 11 for c in short)
+
+
+def test_chain_does_not_take_a_sharp_turn():
+    angles = np.linspace(0.3, -0.3, 8)
+    ground = np.array([[1500.0, 600.0 - 150.0 * i] for i in range(4)]
+                      + [[1500.0 + 150.0 * i, 150.0] for i in range(1, 5)])
+    pixels = np.column_stack([-ground[:, 1] / 5.0, 4e5 / ground[:, 0]])
+    points = LinePoints(np.arange(8), pixels, ground)
+    chains = link_chains(points, _grid(angles, [1] * 8, np.zeros((8, 2))),
+                         LineFinderParameters(max_turn_deg=30.0))
+    assert all(len(c) <= 4 for c in chains)
+
+
+def test_line_fit_thresholds_bound_mean_and_max_error():
+    u = np.arange(20, dtype=float)
+    straight = np.column_stack([u, 0.5 * u + 0.3 * np.sin(u)])
+    assert fits_line(straight, PARAMS)
+    outlier = straight.copy()
+    outlier[10, 1] += 3.0  # one point 3 px off: the max bound
+    assert not fits_line(outlier, PARAMS)
+    zigzag = np.column_stack([u, np.where(np.arange(20) % 2, 1.0, -1.0) * 0.95])
+    assert not fits_line(zigzag, PARAMS)  # within the max, but the mean is too large
+    assert fits_line(zigzag, LineFinderParameters(line_mean_error_px=1.0))
+
+
+def test_split_and_merge_fragments():
+    u = np.arange(30, dtype=float)
+    v = np.where(u < 15, 100.0 + u, 115.0 - 2.0 * (u - 15))  # a corner at u = 15
+    ground = np.column_stack([3000.0 - 10 * v, 20.0 * u])
+    points = LinePoints(np.arange(30), np.column_stack([u, v]), ground)
+    lines, circles = split_fragments(np.arange(30), points, PARAMS, 750.0)
+    assert not circles and len(lines) == 2
+    assert sorted(min(len(p), 16) for p in lines) == [15, 16]
+    halves = [np.arange(0, 7), np.arange(7, 15)]  # two pieces of one line join
+    assert [sorted(p.tolist()) for p in merge_fragments(halves, points, PARAMS)] == \
+        [list(range(15))]
+
+
+RENDERER = CameraRenderer(CameraImageParameters())
+
+
+def _find(scene, camera_name="top", classifier="table", image_params=None):
+    renderer = RENDERER if image_params is None else CameraRenderer(image_params)
+    image = renderer.render(scene, camera_name, np.random.default_rng(0))
+    camera = camera_model_from_sensors(camera_name, renderer.intrinsics, scene.head_yaw_rad,
+                                       scene.head_pitch_rad, scene.torso_height_mm)
+    grid = build_scan_grid(camera)
+    classes = make_classifier(classifier).classify(sample(image, grid))
+    segments = segments_from(grid, classes)
+    return LineFinder().find(camera, grid, classes, segments, field_boundary(grid, classes, segments))
+
+
+def test_rendered_goal_area_gives_lines_and_its_corners():
+    # At (3300, -500) looking at the +x goal: the goal-area front line (x = 3900) and its
+    # side line at y = -1100 meet in an L; the side line meets the goal line in a T.
+    scene = CameraScene(3300.0, -500.0, -0.35, head_pitch_rad=0.35)
+    result = _find(scene)
+    assert len(result.lines) >= 2
+    corner_robot = np.array([3900.0 - 3300.0, -1100.0 + 500.0])
+    c, s = math.cos(0.35), math.sin(0.35)
+    corner_robot = np.array([c * corner_robot[0] - s * corner_robot[1],
+                             s * corner_robot[0] + c * corner_robot[1]])
+    near = [x for x in result.crossings if np.hypot(*(x.position_robot_mm - corner_robot)) < 150]
+    assert [x.kind for x in near] == ["L"]
+    assert near[0].covariance_robot_mm2[0] > 0.0
