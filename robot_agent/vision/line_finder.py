@@ -67,6 +67,7 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     circle_radius_tolerance: float = 0.3  # circle fragment: fitted radius within 30 % of the rule's
     circle_max_error_mm: float = 40.0  # ... and its points this close to it
     circle_error_per_mm: float = 0.04  # ... plus this fraction of their distance
+    circle_vote_gate_mm: float = 250.0  # centre votes this close (plus the error fraction) agree
     circle_min_arc_deg: float = 25.0  # circle fit: the points span at least this arc
     circle_max_rms: float = 3.0  # circle fit: RMS of the scaled residuals
     middle_line_max_offset_mm: float = 200.0  # halfway line passes this close to the centre
@@ -75,6 +76,7 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     group_offset_per_mm: float = 0.03  # ... plus this fraction of their distance
     crossing_min_angle_deg: float = 60.0  # crossing lines meet at least this steeply
     max_crossing_distance_mm: float = 4500.0  # farther crossings are "unknown"
+    min_crossing_line_mm: float = 400.0  # ... and those of a shorter line (a circle piece?)
     end_tolerance_mm: float = 180.0  # an intersection this close to an end is at the end
     end_tolerance_per_mm: float = 0.04  # ... plus this fraction of its distance
     max_extension_mm: float = 400.0  # intersections further beyond an end are no crossing
@@ -534,7 +536,8 @@ def classify_crossing(first: LineFragment, second: LineFragment,
                          else "end")
         else:
             kinds.append("inside")
-    if "open" in kinds or float(np.hypot(*point)) > params.max_crossing_distance_mm:
+    if ("open" in kinds or float(np.hypot(*point)) > params.max_crossing_distance_mm
+            or min(first.length_mm, second.length_mm) < params.min_crossing_line_mm):
         return point, "unknown"
     ends = kinds.count("end")
     return point, ("L" if ends == 2 else "T" if ends == 1 else "X")
@@ -584,18 +587,55 @@ class LineFinder:
     # ----------------------------------------------------------------- circle
     def _circle(self, points: LinePoints, circle_parts: list[np.ndarray],
                 line_parts: list[np.ndarray]) -> CenterCircle | None:
-        if not circle_parts:
+        """Centre votes: a circle fragment's own (algebraic) centre, and for a short
+        straight piece (a chord, far arcs look straight) the two points at the chord's
+        sagitta distance on both sides. The centre with the most supporting pieces whose
+        points lie on its circle is refined by the LM fit on all their points."""
+        ground = points.ground_robot_mm
+        params = self.params
+        votes, sources = [], []
+        for index, part in enumerate(circle_parts):
+            centre, radius = _algebraic_circle(ground[part])
+            if math.isfinite(radius):
+                votes.append(centre)
+                sources.append(index)
+        pieces = list(circle_parts)
+        for part in line_parts:
+            start, end = ground[part[0]], ground[part[-1]]
+            chord = end - start
+            length = float(np.hypot(*chord))
+            if not 0.0 < length <= 2.0 * self.radius_mm:
+                continue
+            normal = np.array([-chord[1], chord[0]]) / length
+            sagitta = math.sqrt(self.radius_mm ** 2 - (length / 2.0) ** 2)
+            for side in (-1.0, 1.0):
+                votes.append(0.5 * (start + end) + side * sagitta * normal)
+                sources.append(len(pieces))
+            pieces.append(part)
+        if not votes:
             return None
-        used = np.concatenate(circle_parts)
-        fit = fit_center_circle(points.ground_robot_mm[used], self.radius_mm, self.params)
+        votes_array, sources_array = np.array(votes), np.array(sources)
+        gate = params.circle_vote_gate_mm + params.circle_error_per_mm * np.hypot(*votes_array.T)
+        close = np.hypot(*(votes_array[:, None] - votes_array[None]).transpose(2, 0, 1)) \
+            <= gate[:, None]
+        best, best_support = None, []
+        for vote in np.argsort(-close.sum(axis=1), kind="stable"):
+            centre = votes_array[close[vote]].mean(axis=0)
+            support = sorted({int(sources_array[j]) for j in np.flatnonzero(close[vote])})
+            support = [k for k in support if self._points_on_circle(ground[pieces[k]], centre)]
+            if len(support) > len(best_support) or (
+                    len(support) == len(best_support) and best is not None
+                    and sum(len(pieces[k]) for k in support) > sum(len(pieces[k]) for k in best_support)):
+                best, best_support = centre, support
+        if best is None or not best_support or (
+                len(best_support) == 1 and best_support[0] >= len(circle_parts)):
+            return None  # a single straight piece is no circle
+        extra = [k for k in range(len(pieces)) if k not in best_support
+                 and self._points_on_circle(ground[pieces[k]], best)]
+        used = np.concatenate([pieces[k] for k in (*best_support, *extra)])
+        fit = fit_center_circle(ground[used], self.radius_mm, params)
         if fit is None:
             return None
-        centre, _ = fit
-        # Short straight-looking pieces of the circle join a refit.
-        extra = [p for p in line_parts if self._points_on_circle(points.ground_robot_mm[p], centre)]
-        if extra:
-            used = np.concatenate([used, *extra])
-            fit = fit_center_circle(points.ground_robot_mm[used], self.radius_mm, self.params) or fit
         centre, covariance = fit
         return CenterCircle(centre, _cov(covariance), None, used)
 
@@ -624,8 +664,9 @@ class LineFinder:
         for i, first in enumerate(fragments):
             for second in fragments[i + 1:]:
                 crossing = classify_crossing(first, second, self.params)
-                if crossing is not None:
-                    found.append(crossing)
+                if crossing is not None and not (circle is not None and self._points_on_circle(
+                        crossing[0][None], circle.centre_robot_mm)):
+                    found.append(crossing)  # on the rim: a piece of the circle, not a corner
         if circle is not None and middle is not None:
             k = camera.intrinsics
             for sign in (-1.0, 1.0):
