@@ -122,15 +122,15 @@ def _find(scene, camera_name="top", classifier="table", image_params=None):
 
 
 def test_rendered_goal_area_gives_lines_and_its_corners():
-    # At (3300, -500) looking at the +x goal: the goal-area front line (x = 3900) and its
-    # side line at y = -1100 meet in an L; the side line meets the goal line in a T.
-    scene = CameraScene(3300.0, -500.0, -0.35, head_pitch_rad=0.35)
-    result = _find(scene)
-    assert len(result.lines) >= 2
-    corner_robot = np.array([3900.0 - 3300.0, -1100.0 + 500.0])
-    c, s = math.cos(0.35), math.sin(0.35)
-    corner_robot = np.array([c * corner_robot[0] - s * corner_robot[1],
-                             s * corner_robot[0] + c * corner_robot[1]])
-    near = [x for x in result.crossings if np.hypot(*(x.position_robot_mm - corner_robot)) < 150]
-    assert [x.kind for x in near] == ["L"]
-    assert near[0].covariance_robot_mm2[0] > 0.0
+    # At (2900, -300) looking at the +x goal area's corner (3900, -1100): an L there, and
+    # a T where its side line meets the goal line (4500, -1100).
+    x, y, theta = 2900.0, -300.0, -0.67
+    result = _find(CameraScene(x, y, theta, head_pitch_rad=0.3))
+    assert len(result.lines) >= 3
+    c, s = math.cos(theta), math.sin(theta)
+    for corner, kind in (((3900.0, -1100.0), "L"), ((4500.0, -1100.0), "T")):
+        dx, dy = corner[0] - x, corner[1] - y
+        corner_robot = np.array([c * dx + s * dy, -s * dx + c * dy])
+        near = [k for k in result.crossings if np.hypot(*(k.position_robot_mm - corner_robot)) < 100]
+        assert [k.kind for k in near] == [kind]
+        assert near[0].covariance_robot_mm2[0] > 0.0
