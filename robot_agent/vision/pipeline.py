@@ -36,6 +36,7 @@ from robot_agent.vision.color_classifier import (
 from robot_agent.vision.goal_post_detector import GoalPostDetector, GoalPostDetectorParameters
 from robot_agent.vision.line_finder import LineFinder, LineFinderParameters, LineFinderResult
 from robot_agent.vision.percepts import VisionPercepts
+from robot_agent.vision.robot_detector import RobotDetector, RobotDetectorParameters
 from robot_agent.vision.scan_grid import ScanGrid, ScanGridParameters, build_scan_grid, sample
 from robot_agent.vision.segments import FieldBoundary, Segments, field_boundary, segments_from
 
@@ -54,6 +55,7 @@ class VisionParameters(Struct, frozen=True, forbid_unknown_fields=True):
     lines: LineFinderParameters = LineFinderParameters()
     ball: BallDetectorParameters = BallDetectorParameters()
     goal_posts: GoalPostDetectorParameters = GoalPostDetectorParameters()
+    robots: RobotDetectorParameters = RobotDetectorParameters()
 
     def __post_init__(self) -> None:
         if not 1 <= self.min_field_run <= 100:
@@ -82,6 +84,7 @@ class VisionPipeline:
         self.line_finder = LineFinder(self.params.lines)
         self.ball_detector = BallDetector(self.params.ball)
         self.goal_post_detector = GoalPostDetector(self.params.goal_posts)
+        self.robot_detector = RobotDetector(self.params.robots)
 
     def process(self, image_bgr: np.ndarray, camera: CameraModel,
                 debug: bool = False) -> VisionPercepts:
@@ -111,9 +114,11 @@ class VisionPipeline:
         lap("ball")
         posts = self.goal_post_detector.detect(image_bgr, camera, grid, classes)
         lap("goal_posts")
+        robots = self.robot_detector.detect(image_bgr, camera, grid, classes)
+        lap("robots")
         stage_ms["total"] = sum(stage_ms.values())
         return VisionPercepts(
-            balls=balls, goal_posts=posts, crossings=lines.crossing_percepts(),
+            balls=balls, goal_posts=posts, robots=robots, crossings=lines.crossing_percepts(),
             lines=lines.line_percepts(), circle=lines.circle_percepts(),
             penalty_mark=lines.penalty_mark_percepts(),
             unknown_crossings=sum(c.kind == "unknown" for c in lines.crossings),

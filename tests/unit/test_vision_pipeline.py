@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robot_agent.hardware.camera.renderer import CameraImageParameters, CameraRenderer
-from robot_agent.hardware.camera.scene import CameraScene
+from robot_agent.hardware.camera.scene import CameraScene, RobotInScene, default_jersey_bgr
 from robot_agent.vision.camera_matrix import camera_model_from_sensors
 from robot_agent.vision.pipeline import VisionPipeline, draw_debug_layer
 
@@ -95,3 +95,13 @@ def test_circle_crossings_lines_and_posts_reach_the_percepts(renderer):
     sides = sorted(p.side for p in percepts.goal_posts.posts)
     assert sides == ["left", "right"]
     assert {"lines", "goal_posts"} <= set(percepts.stage_ms)
+
+
+def test_robots_reach_the_percepts_with_their_team(renderer):
+    opponent = RobotInScene(2000.0, 500.0, 2.0, default_jersey_bgr(2, 3))
+    image, model = _frame(renderer, CameraScene(0.0, 0.0, 0.0, head_pitch_rad=0.15,
+                                                robots=(opponent,)))
+    robots = VisionPipeline().process(image, model).robots.robots
+    assert len(robots) == 1 and robots[0].team == 2 and not robots[0].fallen
+    assert np.hypot(robots[0].position_robot_mm[0] - 2000.0,
+                    robots[0].position_robot_mm[1] - 500.0) < 200.0
