@@ -27,7 +27,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from msgspec import Struct
@@ -259,6 +259,7 @@ class TypeTally:
 @dataclass
 class VisionTally:
     ball: TypeTally = field(default_factory=TypeTally)
+    ball_whole: TypeTally = field(default_factory=TypeTally)  # visible: the whole disc in view
     crossings: TypeTally = field(default_factory=TypeTally)
     circle: TypeTally = field(default_factory=TypeTally)
     posts: TypeTally = field(default_factory=TypeTally)
@@ -271,8 +272,10 @@ class VisionTally:
 
     def add(self, percepts: VisionPercepts, truth: FrameTruth, teams: Sequence[int],
             params: VisionBenchParameters) -> None:
-        self.ball.add([b.position_robot_mm for b in percepts.balls.balls],
-                      [truth.ball] if truth.ball is not None else [], params.ball_gate)
+        balls = [b.position_robot_mm for b in percepts.balls.balls]
+        self.ball.add(balls, [truth.ball] if truth.ball is not None else [], params.ball_gate)
+        self.ball_whole.add(balls, [replace(truth.ball, visible=truth.ball.whole_in_image)]
+                            if truth.ball is not None else [], params.ball_gate)
         crossings = percepts.crossings.crossings
         self.unknown_crossings += percepts.unknown_crossings
         self.crossings.add([c.position_robot_mm for c in crossings], truth.crossings,
@@ -315,7 +318,8 @@ class VisionTally:
         cpu = np.array(self.frame_cpu_ms) if self.frame_cpu_ms else np.zeros(1)
         wall = np.array(self.frame_wall_ms) if self.frame_wall_ms else np.zeros(1)
         return {
-            "ball": self.ball.report(), "line_crossings": self.crossings.report(),
+            "ball": self.ball.report(), "ball_whole_in_image": self.ball_whole.report(),
+            "line_crossings": self.crossings.report(),
             "line_crossings_unknown_kind": self.unknown_crossings,
             "center_circle": self.circle.report(), "goal_posts": self.posts.report(),
             "penalty_marks": self.penalty_marks.report(), "robots": self.robots.report(),

@@ -4,7 +4,8 @@ Given a CameraScene and the field-frame CameraModel of the rendered image, it li
 object the vision could report, its position in the robot frame (ground under the
 robot, x forward, y left, mm), its distance and whether it is visible:
 
-- the ball: its centre projects into the image and the ray to it passes no robot;
+- the ball: its centre projects into the image and the ray to it passes no robot (and
+  whether its whole disc is in the image, for the details);
 - every line crossing of the field (FieldDimensions.line_crossings: field corners,
   penalty- and goal-area corners and T's on the goal lines, the halfway line's T's at the
   touchlines and its X's with the centre circle) with its kind L/T/X: visible when the
@@ -60,6 +61,12 @@ class SeenObject:
 
 
 @dataclass(frozen=True)
+class SeenBall(SeenObject):
+    radius_px: float  # of its image (nan when behind the camera)
+    whole_in_image: bool  # the whole disc lies inside the image
+
+
+@dataclass(frozen=True)
 class SeenCrossing(SeenObject):
     kind: LineCrossingKind
 
@@ -83,7 +90,7 @@ class SeenCircle(SeenObject):
 
 @dataclass(frozen=True)
 class FrameTruth:
-    ball: SeenObject | None  # None: the scene has no ball
+    ball: SeenBall | None  # None: the scene has no ball
     crossings: tuple[SeenCrossing, ...]
     circle: SeenCircle
     posts: tuple[SeenPost, ...]
@@ -171,10 +178,14 @@ def frame_truth(scene: CameraScene, camera: CameraModel, field: FieldDimensions 
     robots = scene.robots
     ball = None
     if scene.ball_field_mm is not None:
-        position, distance, visible = _objects(scene, camera, np.array([scene.ball_field_mm]),
-                                               0.0, robots)
-        ball = SeenObject((float(position[0, 0]), float(position[0, 1])), float(distance[0]),
-                          bool(visible[0]))
+        centre = np.array([scene.ball_field_mm])
+        position, distance, visible = _objects(scene, camera, centre, 0.0, robots)
+        depth = float(camera.field_to_camera_points(centre)[0, 0])
+        radius_px = (camera.intrinsics.focal_x_px * field.ball_radius_mm / depth if depth > 0.0
+                     else math.nan)
+        whole = bool(visible[0]) and bool(_in_view(camera, centre, radius_px)[0])
+        ball = SeenBall((float(position[0, 0]), float(position[0, 1])), float(distance[0]),
+                        bool(visible[0]), radius_px, whole)
 
     table = field.line_crossings()
     points = np.array([[x, y, 0.0] for x, y, _ in table])

@@ -104,3 +104,20 @@ def test_robots_hidden_behind_other_robots(renderer):
     side = RobotInScene(2000.0, 800.0, 0.0)
     scene = CameraScene(0.0, 0.0, 0.0, head_pitch_rad=0.25, robots=(near, far, side))
     assert [r.visible for r in _truth(renderer, scene).robots] == [True, False, True]
+
+
+def test_ball_at_the_image_border_is_visible_but_not_whole(renderer):
+    scene = CameraScene(0.0, 0.0, 0.0, head_pitch_rad=0.3, ball_field_mm=(1500.0, 0.0, 50.0))
+    centred = _truth(renderer, scene).ball
+    assert centred.whole_in_image and centred.radius_px == pytest.approx(
+        renderer.intrinsics.focal_x_px * 50.0 / 1500.0, rel=0.1)
+    # Turn the head right until the ball's centre is just inside the left image border.
+    for yaw in np.linspace(0.0, 0.6, 121):
+        turned = CameraScene(0.0, 0.0, 0.0, head_yaw_rad=-float(yaw), head_pitch_rad=0.3,
+                             ball_field_mm=(1500.0, 0.0, 50.0))
+        camera = renderer.camera_model(turned, "top")
+        pixel, _ = camera.project_field_to_pixel(np.array([1500.0, 0.0, 50.0]))
+        if pixel[0] < 5.0:
+            break
+    edge = frame_truth(turned, camera).ball
+    assert edge.visible and not edge.whole_in_image
