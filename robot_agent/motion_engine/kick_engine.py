@@ -125,8 +125,10 @@ class KickEngine:
         self.plan: KickPlan | None = None
 
     # ----------------------------------------------------------------------- control
-    def start(self, target: tuple[float, float], strike_speed: float | None = None) -> None:
-        """Begin a kick towards ``target`` (robot frame, m); ``strike_speed`` m/s."""
+    def start(self, target: tuple[float, float], strike_speed: float | None = None,
+              ball: tuple[float, float] | None = None) -> None:
+        """Begin a kick towards ``target`` (robot frame, m); ``strike_speed`` m/s; ``ball``:
+        the ball now, if known, to lean onto the right foot (the plan reads it again)."""
         p = self.params
         self.target = (float(target[0]), float(target[1]))
         speed = p.default_strike_speed if strike_speed is None or strike_speed <= 0.0 \
@@ -137,8 +139,8 @@ class KickEngine:
         self.plan = None
         self._contact_done = False
         self._joints = self.stand_joints.tolist()
-        # The standing foot is chosen now from the target side; refined at prepare.
-        self.kicking_side = nao.LEFT if self.target[1] >= 0.0 else nao.RIGHT
+        # The standing foot is chosen now; the plan at prepare confirms it (or the ball moved).
+        self.kicking_side = self._kind_and_side(self._ball_or_default(ball))[2]
 
     @property
     def active(self) -> bool:
@@ -148,17 +150,30 @@ class KickEngine:
         return max(1, round(seconds / self.dt))
 
     # ----------------------------------------------------------------------- planning
-    def _plan(self, ball: tuple[float, float]) -> KickPlan:
-        p = self.params
+    def _ball_or_default(self, ball: tuple[float, float] | None) -> tuple[float, float]:
+        """The ball, or without one a ball before the foot on the target's side."""
+        if ball is not None:
+            return (float(ball[0]), float(ball[1]))
+        return (0.15, 0.05 if self.target[1] >= 0.0 else -0.05)
+
+    def _kind_and_side(self, ball: tuple[float, float]) -> tuple[str, float, int, float]:
+        """Kick kind, direction, kicking foot and requested direction for this ball."""
         dx, dy = self.target[0] - ball[0], self.target[1] - ball[1]
         requested = math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else 0.0
-        kind, direction = kick_direction(p, requested)
+        kind, direction = kick_direction(self.params, requested)
         if kind == "front":
             kicking = nao.LEFT if ball[1] >= 0.0 else nao.RIGHT
+        else:
+            kicking = nao.RIGHT if direction > 0.0 else nao.LEFT
+        return kind, direction, kicking, requested
+
+    def _plan(self, ball: tuple[float, float]) -> KickPlan:
+        p = self.params
+        kind, direction, kicking, requested = self._kind_and_side(ball)
+        if kind == "front":
             yaw = direction
             contact = (p.foot_contact_front, 0.0)
         else:
-            kicking = nao.RIGHT if direction > 0.0 else nao.LEFT
             sign = 1.0 if kicking == nao.LEFT else -1.0  # inner side is -sign y
             yaw = direction + sign * math.pi / 2.0
             contact = (0.04, -sign * p.foot_contact_side)
@@ -232,9 +247,7 @@ class KickEngine:
             self.phase = PHASES[index]
             self._tick = 1
             if self.phase == PREPARE:
-                ball_used = ball if ball is not None else (0.15, 0.05 if self.target[1] >= 0
-                                                           else -0.05)
-                self.plan = self._plan((float(ball_used[0]), float(ball_used[1])))
+                self.plan = self._plan(self._ball_or_default(ball))
                 self.kicking_side = self.plan.kicking_side
             phase_ticks[EXECUTE] = self.plan.execute_ticks if self.plan else 1
         u = self._tick / phase_ticks[self.phase]
@@ -311,7 +324,9 @@ class KickEngine:
     def _solve(self, com: tuple[float, float], height: float, roll: float,
                foot: tuple[float, float, float, float], kicking: int,
                left_weight: float) -> tuple[list[float], bool]:
-        body = kin.rpy_tuple(roll, 0.0, 0.0)
+        # One HipYawPitch motor turns both feet against the torso in opposite senses: the
+        # torso turns by half the kicking foot's yaw, so both legs need the same HipYawPitch.
+        body = kin.rpy_tuple(roll, 0.0, foot[3] / 2.0)
         cl = kin.center_of_mass_list(self._joints)
         torso = (com[0] - (body[0] * cl[0] + body[1] * cl[1] + body[2] * cl[2]),
                  com[1] - (body[3] * cl[0] + body[4] * cl[1] + body[5] * cl[2]),

@@ -5,7 +5,7 @@ with the ball, in 10 ms ticks, as the robot stack would: joint targets and stiff
 the selector, body angles (roll, tilt) from the torso's orientation.
 
 * kicks: the robot stands 1 s, the ball is placed in front of a foot (robot frame
-  ``x`` 0.17-0.19 m, ``y`` +-0.04-0.06 m), the kick target lies 3 m from the ball in a
+  ``x`` 0.15-0.165 m: the toes touch it, ``y`` +-0.04-0.06 m), the kick target lies 3 m from the ball in a
   requested direction (front kicks: -25..25 deg, side kicks: +-65..90 deg, seeded). The
   ball's travel and direction are taken when it has stopped (or after ``roll_timeout_s``);
   a fall is any fallen flag from the kick request to the end of the roll;
@@ -75,11 +75,23 @@ class _Trial:
         for _ in range(round(seconds / TICK_S)):
             self.tick(command)
 
+    def robot_frame(self) -> tuple[float, float, float]:
+        """The motion engine's robot frame (field, m and rad): fixed to the feet, so that
+        the standing ankles are at ``stand_feet`` (the torso sways during a kick)."""
+        left, right = self.robot.sole_points_world()
+        heading = math.atan2(left[1] - right[1], left[0] - right[0]) - math.pi / 2.0
+        feet = self.selector.kick.stand_feet
+        back = (feet[0][0] + feet[1][0]) / 2.0  # the ankles' x in the robot frame
+        c, s = math.cos(heading), math.sin(heading)
+        mid_x, mid_y = (left[0] + right[0]) / 2.0, (left[1] + right[1]) / 2.0
+        return (mid_x - c * back, mid_y - s * back, heading)
+
     def ball_robot(self) -> tuple[float, float]:
-        """The ball in the robot frame (m), from the torso pose."""
-        pose, ball = self.robot.pose(), self.physics.ball_position_mm()
-        dx, dy = (ball.x - pose.x_mm) / 1000.0, (ball.y - pose.y_mm) / 1000.0
-        c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+        """The ball in the robot frame (m)."""
+        x, y, heading = self.robot_frame()
+        ball = self.physics.ball_position_mm()
+        dx, dy = ball.x / 1000.0 - x, ball.y / 1000.0 - y
+        c, s = math.cos(heading), math.sin(heading)
         return (c * dx + s * dy, -s * dx + c * dy)
 
 
@@ -89,10 +101,10 @@ def kick_trial(ball_robot_m: tuple[float, float], direction_rad: float,
     the ball's travel (m), its direction error (deg) and whether the robot fell."""
     trial = _Trial()
     trial.stand_up_straight(1.0)
-    pose = trial.robot.pose()
-    c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
-    bx = pose.x_mm / 1000.0 + c * ball_robot_m[0] - s * ball_robot_m[1]
-    by = pose.y_mm / 1000.0 + s * ball_robot_m[0] + c * ball_robot_m[1]
+    x, y, heading = trial.robot_frame()
+    c, s = math.cos(heading), math.sin(heading)
+    bx = x + c * ball_robot_m[0] - s * ball_robot_m[1]
+    by = y + s * ball_robot_m[0] + c * ball_robot_m[1]
     trial.physics.set_ball(bx * 1000.0, by * 1000.0)
     target = (ball_robot_m[0] + KICK_TARGET_DISTANCE_M * math.cos(direction_rad),
               ball_robot_m[1] + KICK_TARGET_DISTANCE_M * math.sin(direction_rad))
@@ -109,7 +121,7 @@ def kick_trial(ball_robot_m: tuple[float, float], direction_rad: float,
     ball = trial.physics.ball_position_mm()
     dx, dy = ball.x / 1000.0 - bx, ball.y / 1000.0 - by
     distance = math.hypot(dx, dy)
-    wanted = pose.theta_rad + direction_rad
+    wanted = heading + direction_rad
     error = abs(math.degrees(math.remainder(math.atan2(dy, dx) - wanted, 2.0 * math.pi)))
     return {"distance_m": distance, "angle_error_deg": error if distance > 0.01 else 180.0,
             "fell": fell}
@@ -147,7 +159,7 @@ def _kick_series(rng: np.random.Generator, kicks: int, side: bool) -> list[dict]
     low, high = SIDE_DIRECTIONS_DEG if side else FRONT_DIRECTIONS_DEG
     for i in range(kicks):
         foot = 1.0 if rng.random() < 0.5 else -1.0
-        ball = (float(rng.uniform(0.17, 0.19)), foot * float(rng.uniform(0.04, 0.06)))
+        ball = (float(rng.uniform(0.15, 0.165)), foot * float(rng.uniform(0.04, 0.06)))
         direction = math.radians(float(rng.uniform(low, high)))
         if side:
             direction *= -foot  # the inner side of the foot: the ball goes across the robot

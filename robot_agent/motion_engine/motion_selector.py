@@ -178,7 +178,7 @@ class MotionSelector:
                 self._kick_armed = False
                 target = self._kick_target(command)
                 self.kick.stand_joints = w.stand_joints()
-                self.kick.start(target, command.kick_speed)
+                self.kick.start(target, command.kick_speed, self._ball)
                 self.state = KICK
             elif (kind == "special_action" and command.special
                   and command.special != self._special_played):
