@@ -62,8 +62,10 @@ def test_ball_over_the_goal_line_by_a_defender_gives_a_corner_kick(start_match):
     match = start_match("1v1")
     match.set_game_state("playing")
     match.teleport(1, 1, -3000, 2800, 0.0)
-    match.teleport(2, 1, 4000, -1500, -0.785)  # team 2 defends the goal at +x
-    match.place_ball(2500, -1440, 2500, 0)
+    # team 2 defends the goal at +x; it stands (the walk starts 1 s late) and deflects the
+    # ball over the goal line clear of the post
+    match.teleport(2, 1, 4000, -1700, -0.785)
+    match.place_ball(2500, -1640, 2500, 0)
     match.step(300)
     match.finish()
     made = decisions(match.config.log_path)
