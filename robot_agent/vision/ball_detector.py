@@ -3,7 +3,7 @@ and colour.
 
 Why this order: the scan lines are cheap but cross everything white (lines, goal posts,
 robots' legs), so they only propose. A candidate is a run of non-field samples on a radial
-line that has field on both sides and whose length fits the image size a ball would have
+line that has field on at least one side and whose length fits the image size a ball would have
 at that place (the run's middle back-projected onto the plane of ball centres gives the
 expected radius). Verification reads a few pixels only: rays from the candidate outwards
 find where the field starts again; a circle fitted to those edge points (algebraic least
@@ -43,14 +43,16 @@ class BallDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     ball_radius_mm: float = FIELD_DIMENSIONS.ball_radius_mm
     min_radius_px: float = 1.5  # balls smaller in the image are not looked for
     min_chord_ratio: float = 0.3  # run length over the expected diameter, lower bound
-    max_chord_ratio: float = 1.5  # ... upper bound (plus chord_slack_px)
+    max_chord_ratio: float = 2.2  # ... upper bound (plus chord_slack_px; a line may touch)
     chord_slack_px: float = 2.0
     max_candidates: int = 12  # verified per image, most ball-like runs first
     rays: int = 16  # verification rays per candidate
-    ray_samples: int = 12  # pixels read along each ray
+    ray_samples: int = 16  # pixels read along each ray
     ray_reach: float = 1.8  # rays reach this many expected radii (plus 1.5 px)
-    min_edge_fraction: float = 0.6  # rays that must end on the field (of those in the image)
-    min_edges: int = 6  # and at least this many
+    min_edge_fraction: float = 0.5  # rays that must end on the field (of those in the image)
+    min_edges: int = 5  # and at least this many
+    outlier_px: float = 1.0  # edges farther than this from the first fit are dropped ...
+    outlier_ratio: float = 0.15  # ... or than this fraction of its radius, the larger
     radius_ratio_range: tuple[float, float] = (0.7, 1.45)  # fitted over expected radius
     max_fit_error_ratio: float = 0.16  # rms edge residual over the radius (plus 0.4 px)
     min_ball_colour_fraction: float = 0.85  # white or black inside the circle
@@ -77,6 +79,8 @@ class BallDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("rays must be within 6..64 and ray_samples within 4..64")
         if not 3 <= self.min_edges <= self.rays:
             raise ValueError("min_edges must be within 3..rays")
+        if not 0.1 <= self.outlier_px <= 20.0 or not 0.0 <= self.outlier_ratio <= 1.0:
+            raise ValueError("outlier_px must be within 0.1..20 and outlier_ratio within 0..1")
         if not 1.1 <= self.ray_reach <= 5.0:
             raise ValueError("ray_reach must be within 1.1..5")
         low, high = self.radius_ratio_range
@@ -138,7 +142,7 @@ class BallDetector:
         most ball-like first, one per place."""
         p = self.params
         runs = nonfield_runs(grid, classes)
-        bounded = runs.field_before & runs.field_after
+        bounded = runs.field_before | runs.field_after  # thinned lines may start in the ball
         first, last = runs.first[bounded], runs.last[bounded]
         start = np.column_stack([grid.u_px[first], grid.v_px[first]]).astype(float)
         end = np.column_stack([grid.u_px[last], grid.v_px[last]]).astype(float)
@@ -184,6 +188,11 @@ class BallDetector:
                                       np.maximum(first - 1, 0)[..., None], 2)[..., 0]
         edge_t = 0.5 * (t_hit + t_before)
         edges = centres[:, None, :] + edge_t[..., None] * self._ray_directions  # (K, M, 2)
+        fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
+        # Once more without the rays that ran on along a line or into a robot's foot.
+        residual = np.abs(np.hypot(*(edges - fitted_centres[:, None, :]).transpose(2, 0, 1))
+                          - fitted_radii[:, None])
+        rays_ok &= residual <= np.maximum(p.outlier_px, p.outlier_ratio * fitted_radii)[:, None]
         fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
         low, high = p.radius_ratio_range
         ratio = fitted_radii / radii

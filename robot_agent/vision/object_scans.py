@@ -49,6 +49,13 @@ class PixelClassifier:
         flat = classify_relative(pixels_bgr.reshape(-1, 3), self.field_bgr, self.rule)
         return flat.reshape(pixels_bgr.shape[:-1])
 
+    def saturation_ratio(self, pixels_bgr: np.ndarray) -> np.ndarray:
+        """Saturation (max - min channel) of pixels (..., 3) over the field's: jerseys are
+        about as saturated as the carpet, walls, nets and the floor much less."""
+        values = pixels_bgr.astype(np.float32)
+        field = float(self.field_bgr.max() - self.field_bgr.min())
+        return (values.max(axis=-1) - values.min(axis=-1)) / max(field, 1.0)
+
 
 def read_pixels(image_bgr: np.ndarray, points_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Colours at the nearest pixels of points (..., 2) and whether each lies in the image."""
@@ -117,3 +124,12 @@ def ground_covariance(camera: CameraModel, pixels_px: np.ndarray, height_mm: flo
     scaled = jacobian * np.asarray(sigma_px, float)
     covariance = scaled @ scaled.transpose(0, 2, 1) + floor_mm ** 2 * np.eye(2)
     return [(float(c[0, 0]), float(c[0, 1]), float(c[1, 1])) for c in covariance]
+
+
+def down_directions_px(camera: CameraModel, pixels_px: np.ndarray) -> np.ndarray:
+    """Unit image directions (K, 2) in which a world-vertical line through each pixel runs
+    downwards (towards the ground): the way to scan along a post or a robot."""
+    nadir = -camera.projection_matrix()[:, 2]  # image of the direction (0, 0, -1)
+    pixels = np.atleast_2d(np.asarray(pixels_px, float))
+    direction = nadir[:2] - pixels * nadir[2]
+    return direction / np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-12)
