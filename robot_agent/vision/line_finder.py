@@ -350,11 +350,11 @@ def split_fragments(chain: np.ndarray, points: LinePoints, params: LineFinderPar
         if len(part) < params.min_chain_points:
             continue
         pixels = points.pixel_px[part]
-        if is_circle_fragment(points.ground_robot_mm[part], params, radius_mm):
-            circles.append(part)
-            continue
         if fits_line(pixels, params):
             lines.append(part)
+            continue
+        if is_circle_fragment(points.ground_robot_mm[part], params, radius_mm):
+            circles.append(part)
             continue
         chord = pixels[-1] - pixels[0]
         normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-9)
@@ -364,30 +364,30 @@ def split_fragments(chain: np.ndarray, points: LinePoints, params: LineFinderPar
     return lines, circles
 
 
-def _is_open(camera: CameraModel, pixel: np.ndarray, ground: np.ndarray,
-             params: LineFinderParameters) -> bool:
+def make_fragments(parts: list[np.ndarray], points: LinePoints, camera: CameraModel,
+                   params: LineFinderParameters) -> list[LineFragment]:
+    """Ends = the extreme points projected on the image fit, back-projected to the ground
+    (all fragments in one back-projection); too short ones are dropped."""
+    if not parts:
+        return []
+    ends_px = []
+    for part in parts:
+        pixels = points.pixel_px[part]
+        centroid, direction, _ = _image_line_fit(pixels)
+        along = (pixels - centroid) @ direction
+        ends_px += [centroid + along.min() * direction, centroid + along.max() * direction]
+    ends_px = np.array(ends_px)
+    ground, valid = camera.back_project_pixel_to_ground(ends_px)
     k = camera.intrinsics
     margin = params.open_border_px
-    near_border = (pixel[0] < margin or pixel[1] < margin or pixel[0] > k.width_px - 1 - margin
-                   or pixel[1] > k.height_px - 1 - margin)
-    return bool(near_border or float(np.hypot(*ground)) > params.max_sure_distance_mm)
-
-
-def make_fragment(part: np.ndarray, points: LinePoints, camera: CameraModel,
-                  params: LineFinderParameters) -> LineFragment | None:
-    """Ends = the extreme points projected on the image fit, back-projected to the ground."""
-    pixels = points.pixel_px[part]
-    centroid, direction, _ = _image_line_fit(pixels)
-    along = (pixels - centroid) @ direction
-    ends_px = centroid + np.array([along.min(), along.max()])[:, None] * direction
-    ground, valid = camera.back_project_pixel_to_ground(ends_px)
-    if not valid.all():
-        return None
-    start, end = ground[0, :2], ground[1, :2]
-    if float(np.hypot(*(end - start))) < params.min_line_length_mm:
-        return None
-    return LineFragment(part, start, end, _is_open(camera, ends_px[0], start, params),
-                        _is_open(camera, ends_px[1], end, params))
+    open_end = ((ends_px[:, 0] < margin) | (ends_px[:, 1] < margin)
+                | (ends_px[:, 0] > k.width_px - 1 - margin) | (ends_px[:, 1] > k.height_px - 1 - margin)
+                | (np.hypot(ground[:, 0], ground[:, 1]) > params.max_sure_distance_mm)).tolist()
+    length = np.hypot(*(ground[1::2, :2] - ground[0::2, :2]).T)
+    keep = valid[0::2] & valid[1::2] & (length >= params.min_line_length_mm)
+    return [LineFragment(part, ground[2 * i, :2], ground[2 * i + 1, :2], open_end[2 * i],
+                         open_end[2 * i + 1])
+            for i, part in enumerate(parts) if keep[i]]
 
 
 def merge_fragments(parts: list[np.ndarray], points: LinePoints,
@@ -514,14 +514,14 @@ def _position_on(fragment: LineFragment, point: np.ndarray) -> float:
 def classify_crossing(first: LineFragment, second: LineFragment,
                       params: LineFinderParameters) -> tuple[np.ndarray, CrossingKind] | None:
     """Intersection and kind of two fragments, None when they do not cross."""
-    d1, d2 = first.direction, second.direction
-    sine = abs(float(d1[0] * d2[1] - d1[1] * d2[0]))
-    if sine < math.sin(math.radians(params.crossing_min_angle_deg)):
+    (d1x, d1y), (d2x, d2y) = first.direction.tolist(), second.direction.tolist()
+    cross = d1x * d2y - d1y * d2x
+    if abs(cross) < math.sin(math.radians(params.crossing_min_angle_deg)):
         return None
-    # first.start + s d1 = second.start + t d2
-    matrix = np.column_stack([d1, -d2])
-    s, _ = np.linalg.solve(matrix, second.start_robot_mm - first.start_robot_mm)
-    point = first.start_robot_mm + s * d1
+    # first.start + s d1 = second.start + t d2 (Cramer's rule)
+    (ax, ay), (bx, by) = first.start_robot_mm.tolist(), second.start_robot_mm.tolist()
+    s = ((bx - ax) * d2y - (by - ay) * d2x) / cross
+    point = np.array([ax + s * d1x, ay + s * d1y])
     tolerance = params.end_tolerance_mm + params.end_tolerance_per_mm * float(np.hypot(*point))
     kinds = []
     for fragment in (first, second):
@@ -567,8 +567,7 @@ class LineFinder:
             circle_parts += circles
         line_parts = merge_fragments(line_parts, points, params)
         circle = self._circle(points, circle_parts, line_parts)
-        fragments = [f for f in (make_fragment(p, points, camera, params) for p in line_parts)
-                     if f is not None]
+        fragments = make_fragments(line_parts, points, camera, params)
         if circle is not None:
             fragments = [f for f in fragments if not self._on_circle(f, points, circle)]
         fragments = group_fragments(fragments, params)
@@ -619,7 +618,10 @@ class LineFinder:
         close = np.hypot(*(votes_array[:, None] - votes_array[None]).transpose(2, 0, 1)) \
             <= gate[:, None]
         best, best_support = None, []
-        for vote in np.argsort(-close.sum(axis=1), kind="stable"):
+        counts = close.sum(axis=1)
+        for vote in np.argsort(-counts, kind="stable"):
+            if counts[vote] < len(best_support):
+                break  # fewer agreeing votes than the best has supporting pieces
             centre = votes_array[close[vote]].mean(axis=0)
             support = sorted({int(sources_array[j]) for j in np.flatnonzero(close[vote])})
             support = [k for k in support if self._points_on_circle(ground[pieces[k]], centre)]
@@ -694,17 +696,18 @@ class LineFinder:
             taken[part] = True
         free = np.flatnonzero(~taken)
         ground = points.ground_robot_mm
-        best = None
-        for seed in free:
-            near = free[np.hypot(*(ground[free] - ground[seed]).T) <= params.mark_max_extent_mm]
-            if len(near) < params.mark_min_points:
-                continue
-            centre = ground[near].mean(axis=0)
-            if np.any(np.hypot(*(ground[near] - centre).T) > params.mark_max_extent_mm / 2.0):
-                continue
-            if best is None or len(near) > len(best):
-                best = near
-        if best is None:
+        if len(free) < params.mark_min_points:
+            return None, None
+        candidates = ground[free]
+        near = np.hypot(*(candidates[:, None] - candidates[None]).transpose(2, 0, 1)) \
+            <= params.mark_max_extent_mm
+        counts = near.sum(axis=1)
+        seed = int(np.argmax(counts))
+        if counts[seed] < params.mark_min_points:
+            return None, None
+        best = free[near[seed]]
+        if np.any(np.hypot(*(ground[best] - ground[best].mean(axis=0)).T)
+                  > params.mark_max_extent_mm / 2.0):
             return None, None
         centre = ground[best].mean(axis=0)
         clearance = params.mark_min_clearance_mm

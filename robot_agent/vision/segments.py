@@ -6,14 +6,15 @@ its last field-coloured run of at least ``min_field_run`` samples ends: beyond i
 floor, walls, people) nothing is on the field, so the detectors ignore those samples.
 Robots and goals standing on the field do not cut a line short, since the carpet
 continues behind them. The boundary points of all radial lines, left to right, give the
-boundary in the image; its upper convex hull (as B-Human's field boundary) bridges
-gaps where objects hide the carpet's edge.
+boundary in the image; its upper convex hull (as B-Human's field boundary, from
+cv2.convexHull) bridges gaps where objects hide the carpet's edge.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from robot_agent.vision.color_classifier import FIELD
@@ -100,20 +101,20 @@ def field_boundary(grid: ScanGrid, classes: np.ndarray, segments: Segments | Non
 
 
 def _upper_hull(points_px: np.ndarray) -> np.ndarray:
-    """Upper convex hull (smallest v, image v points down) by the monotone chain; the
-    points are few (one per scan line), so a Python loop is fine."""
+    """Upper convex hull (smallest v, image v points down), u ascending: of the convex
+    hull's two chains from the leftmost to the rightmost point, the one higher up."""
     if len(points_px) < 3:
         return points_px[np.argsort(points_px[:, 0], kind="stable")] if len(points_px) else \
             np.empty((0, 2))
-    order = np.lexsort((points_px[:, 1], points_px[:, 0]))
-    hull: list[np.ndarray] = []
-    for point in points_px[order]:
-        while len(hull) >= 2:
-            (u1, v1), (u2, v2) = hull[-2], hull[-1]
-            # Keep a left turn in (u, -v): drop the middle point when it lies below the chord.
-            if (u2 - u1) * (point[1] - v1) - (v2 - v1) * (point[0] - u1) <= 0.0:
-                hull.pop()
-            else:
-                break
-        hull.append(point)
-    return np.array(hull)
+    indices = cv2.convexHull(points_px.astype(np.float32), returnPoints=False).reshape(-1)
+    hull = points_px[indices].astype(float)
+    if len(hull) < 3:
+        return hull[np.argsort(hull[:, 0], kind="stable")]
+    left = int(np.lexsort((hull[:, 1], hull[:, 0]))[0])
+    right = int(np.lexsort((hull[:, 1], -hull[:, 0]))[0])
+    rolled = np.roll(hull, -left, axis=0)
+    split = (right - left) % len(hull)
+    forward = rolled[:split + 1]
+    backward = np.vstack([rolled[:1], rolled[split:][::-1]])
+    upper = forward if forward[:, 1].mean() <= backward[:, 1].mean() else backward
+    return upper

@@ -64,3 +64,15 @@ def test_no_field_means_no_boundary():
     boundary = field_boundary(grid, np.full(5, OTHER, np.uint8))
     assert boundary.last_field_sample.tolist() == [-1]
     assert np.all(boundary.is_below([0.0, 100.0], [0.0, 0.0]))
+
+
+def test_upper_hull_lies_above_every_boundary_point():
+    from robot_agent.vision.segments import _upper_hull
+
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        points = np.column_stack([np.sort(rng.uniform(0, 320, 40)), rng.uniform(50, 200, 40)])
+        hull = _upper_hull(points)
+        assert np.all(np.diff(hull[:, 0]) >= 0.0)
+        assert hull[0, 0] == points[0, 0] and hull[-1, 0] == points[-1, 0]
+        assert np.all(points[:, 1] >= np.interp(points[:, 0], hull[:, 0], hull[:, 1]) - 1e-9)
