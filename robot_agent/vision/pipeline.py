@@ -47,7 +47,7 @@ _CLASS_BGR = {FIELD: (0, 160, 0), WHITE: (255, 255, 255), BLACK: (0, 0, 0), OTHE
 
 
 class VisionParameters(Struct, frozen=True, forbid_unknown_fields=True):
-    """Every stage's parameter block; the defaults are the tuned ones."""
+    """Every stage's parameter block (each stage module's defaults)."""
 
     scan_grid: ScanGridParameters = ScanGridParameters()
     colours: ColorRuleParameters = ColorRuleParameters()
@@ -79,7 +79,6 @@ class VisionPipeline:
     def __init__(self, params: VisionParameters | None = None,
                  classifier: ClassifierName = "table") -> None:
         self.params = params or VisionParameters()
-        self.classifier_name = classifier
         self.classifier = make_classifier(classifier, self.params.colours)
         self.line_finder = LineFinder(self.params.lines)
         self.ball_detector = BallDetector(self.params.ball)
