@@ -84,7 +84,10 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     max_sure_distance_mm: float = 5000.0  # ends further away may go on (too thin to see)
     mark_max_extent_mm: float = 200.0  # penalty mark: its points within this extent
     mark_min_points: int = 2
-    mark_min_clearance_mm: float = 350.0  # ... and this far from every line and the circle
+    mark_max_candidates: int = 4  # clusters tried, largest first
+    mark_max_distance_mm: float = 3000.0
+    mark_min_clearance_mm: float = 250.0  # ... and this far from every line and the circle (the
+    # penalty area front line is 350 mm from the mark)
     pixel_sigma_px: float = 0.7  # image error of a line point (covariances)
 
     def __post_init__(self) -> None:
@@ -577,8 +580,7 @@ class LineFinder:
                                   float(math.atan2(middle.direction[1], middle.direction[0])),
                                   circle.points)
         crossings = self._crossings(fragments, circle, middle, camera)
-        mark, mark_cov = self._penalty_mark(points, line_parts, circle_parts, fragments, circle,
-                                            camera)
+        mark, mark_cov = self._penalty_mark(points, circle_parts, fragments, circle, camera)
         return LineFinderResult(points, chains, fragments, circle_parts, crossings, circle,
                                 mark, mark_cov,
                                 {"points": points, "chains": chains} if debug else {})
@@ -684,16 +686,16 @@ class LineFinder:
                 for (p, kind), cov in zip(found, covariances)]
 
     # ----------------------------------------------------------------- penalty mark
-    def _penalty_mark(self, points: LinePoints, line_parts: list[np.ndarray],
-                      circle_parts: list[np.ndarray], fragments: list[LineFragment],
+    def _penalty_mark(self, points: LinePoints, circle_parts: list[np.ndarray],
+                      fragments: list[LineFragment],
                       circle: CenterCircle | None, camera: CameraModel,
                       ) -> tuple[np.ndarray | None, tuple[float, float, float] | None]:
         params = self.params
         if not len(points):
             return None, None
         taken = np.zeros(len(points), bool)
-        for part in (*line_parts, *circle_parts):
-            taken[part] = True
+        for part in (*(f.points for f in fragments), *circle_parts):
+            taken[part] = True  # short chains (the mark's own) stay free
         free = np.flatnonzero(~taken)
         ground = points.ground_robot_mm
         if len(free) < params.mark_min_points:
@@ -702,24 +704,40 @@ class LineFinder:
         near = np.hypot(*(candidates[:, None] - candidates[None]).transpose(2, 0, 1)) \
             <= params.mark_max_extent_mm
         counts = near.sum(axis=1)
-        seed = int(np.argmax(counts))
-        if counts[seed] < params.mark_min_points:
-            return None, None
-        best = free[near[seed]]
-        if np.any(np.hypot(*(ground[best] - ground[best].mean(axis=0)).T)
-                  > params.mark_max_extent_mm / 2.0):
-            return None, None
-        centre = ground[best].mean(axis=0)
+        tried = np.zeros(len(free), bool)
+        attempts = 0
+        for seed in np.argsort(-counts, kind="stable"):
+            if counts[seed] < params.mark_min_points or attempts >= params.mark_max_candidates:
+                break
+            if tried[seed]:
+                continue  # in a cluster tried already
+            tried |= near[seed]
+            attempts += 1
+            centre = self._mark_candidate(ground, free[near[seed]], taken, fragments, circle)
+            if centre is not None:
+                covariance = ground_covariance_robot_mm2(camera, centre[None],
+                                                         params.pixel_sigma_px)[0]
+                return centre, tuple(float(c) for c in covariance)
+        return None, None
+
+    def _mark_candidate(self, ground: np.ndarray, cluster: np.ndarray, taken: np.ndarray,
+                        fragments: list[LineFragment], circle: CenterCircle | None,
+                        ) -> np.ndarray | None:
+        """The cluster's centre when it is small, near enough and clear of every line."""
+        params = self.params
+        centre = ground[cluster].mean(axis=0)
+        if np.hypot(*centre) > params.mark_max_distance_mm or np.any(
+                np.hypot(*(ground[cluster] - centre).T) > params.mark_max_extent_mm / 2.0):
+            return None
         clearance = params.mark_min_clearance_mm
         for fragment in fragments:
             along = np.clip(_position_on(fragment, centre), 0.0, fragment.length_mm)
             if np.hypot(*(fragment.start_robot_mm + along * fragment.direction - centre)) < clearance:
-                return None, None
+                return None
         if circle is not None and abs(np.hypot(*(centre - circle.centre_robot_mm)) - self.radius_mm) \
                 < clearance:
-            return None, None
+            return None
         others = ground[taken]
         if len(others) and np.hypot(*(others - centre).T).min() < clearance:
-            return None, None
-        covariance = ground_covariance_robot_mm2(camera, centre[None], params.pixel_sigma_px)[0]
-        return centre, tuple(float(c) for c in covariance)
+            return None
+        return centre

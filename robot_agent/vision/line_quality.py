@@ -6,7 +6,8 @@ robot 1-3.5 m from the centre circle looking at it; runs the chain up to the lin
 with the camera model built from the robot's sensors (robot frame) and reports, per image
 condition (clean; noise 6 levels + 3 px motion blur; 30 % darker light with the
 tableless classifier): crossing kind accuracy among detections matched to a visible
-crossing, crossing recall and unmatched detections, centre-circle recall where at least
+crossing, crossing recall and unmatched detections, penalty-mark recall and false marks,
+centre-circle recall where at least
 a third of it is visible, its centre error within 2 m, and the ms per stage (CPU time of
 the thread, so that a loaded machine does not inflate it).
 """
@@ -60,6 +61,7 @@ def evaluate(frames: int, seed: int, condition: str) -> dict:
     matched = correct = detections = visible = found = 0
     confusion: dict[str, int] = {}
     circle_visible = circle_found = 0
+    marks_visible = marks_found = marks_false = 0
     circle_errors: list[float] = []
     for index in range(2 * frames):
         scene = random_scene(rng)
@@ -104,6 +106,14 @@ def evaluate(frames: int, seed: int, condition: str) -> dict:
             confusion[key] = confusion.get(key, 0) + 1
             correct += seen[best].kind == crossing.kind
         found += len(hit)
+        visible_marks = [m for m in truth.penalty_marks if m.visible]
+        marks_visible += len(visible_marks)
+        if result.penalty_mark_robot_mm is not None:
+            if any(math.dist(result.penalty_mark_robot_mm, m.position_robot_mm)
+                   < 200.0 + 0.1 * m.distance_mm for m in visible_marks):
+                marks_found += 1
+            else:
+                marks_false += 1
         if truth.circle.visible:
             circle_visible += 1
             if result.circle is not None:
@@ -121,6 +131,8 @@ def evaluate(frames: int, seed: int, condition: str) -> dict:
         "center_circle_recall": circle_found / circle_visible if circle_visible else None,
         "center_circle_frames": circle_visible,
         "center_circle_error_mm_2m": float(np.mean(circle_errors)) if circle_errors else None,
+        "penalty_mark_recall": marks_found / marks_visible if marks_visible else None,
+        "penalty_mark_false": marks_false,
         "stage_ms_mean": {s: float(np.mean(v)) for s, v in stage_ms.items()},
         "chain_ms_mean": float(np.mean(np.sum([stage_ms[s] for s in STAGES], axis=0))),
         "chain_ms_p95": float(np.percentile(np.sum([stage_ms[s] for s in STAGES], axis=0), 95)),

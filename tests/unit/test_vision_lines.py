@@ -134,3 +134,15 @@ def test_rendered_goal_area_gives_lines_and_its_corners():
         near = [k for k in result.crossings if np.hypot(*(k.position_robot_mm - corner_robot)) < 100]
         assert [k.kind for k in near] == [kind]
         assert near[0].covariance_robot_mm2[0] > 0.0
+
+
+@pytest.mark.parametrize("x,y,theta,pitch", [(1800.0, 0.0, 0.0, 0.35), (2000.0, 500.0, -0.3, 0.3),
+                                             (2400.0, -300.0, 0.2, 0.45)])
+def test_rendered_penalty_mark_is_found_next_to_the_penalty_area_line(x, y, theta, pitch):
+    result = _find(CameraScene(x, y, theta, head_pitch_rad=pitch))
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = 3200.0 - x, -y
+    truth = np.array([c * dx + s * dy, -s * dx + c * dy])
+    assert result.penalty_mark_robot_mm is not None
+    assert np.hypot(*(result.penalty_mark_robot_mm - truth)) < 60.0
+    assert result.penalty_mark_percepts().mark is not None
