@@ -276,15 +276,19 @@ class KickEngine:
         contact = False
         plan = self.plan
         if plan is not None and self.phase in (PREPARE, EXECUTE, PREPARE_BACK):
-            if self.phase == PREPARE:  # back (and up) first: the ball may touch the toes
-                move = _smooth(u / 0.7)
+            if self.phase == PREPARE:
+                # Around the ball, which may touch the toes: back before sideways (front
+                # kicks), sideways before forwards (side kicks); up all the while.
+                first, second = _smooth(u / 0.5), _smooth((u - 0.35) / 0.5)
+                move_x, move_y = (second, first) if plan.prepare_ankle[0] > stand_k[0] \
+                    else (first, second)
                 if u < 0.6:
                     z = p.lift_height * _smooth(u / 0.4)
                 else:
                     z = _lerp(p.lift_height, p.strike_height, _smooth((u - 0.6) / 0.4))
-                foot = (_lerp(stand_k[0], plan.prepare_ankle[0], move),
-                        _lerp(stand_k[1], plan.prepare_ankle[1], move), z,
-                        plan.foot_yaw * move)
+                foot = (_lerp(stand_k[0], plan.prepare_ankle[0], move_x),
+                        _lerp(stand_k[1], plan.prepare_ankle[1], move_y), z,
+                        plan.foot_yaw * move_y)
             elif self.phase == EXECUTE:
                 f = _smooth(self._tick / plan.strike_ticks)
                 foot = (_lerp(plan.prepare_ankle[0], plan.end_ankle[0], f),
