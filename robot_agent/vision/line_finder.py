@@ -163,7 +163,7 @@ class LineFinderResult:
     circle: CenterCircle | None
     penalty_mark_robot_mm: np.ndarray | None
     penalty_mark_covariance_robot_mm2: tuple[float, float, float] | None = None
-    debug: dict = field(default_factory=dict)
+    debug: dict = field(default_factory=dict)  # image-space drawing aids, only when asked
 
     def line_percepts(self) -> FieldLinePercepts:
         return FieldLinePercepts(lines=tuple(
@@ -583,7 +583,14 @@ class LineFinder:
         mark, mark_cov = self._penalty_mark(points, circle_parts, fragments, circle, camera)
         return LineFinderResult(points, chains, fragments, circle_parts, crossings, circle,
                                 mark, mark_cov,
-                                {"points": points, "chains": chains} if debug else {})
+                                self._debug(points, chains, circle_parts) if debug else {})
+
+    @staticmethod
+    def _debug(points: LinePoints, chains: list[np.ndarray],
+               circle_parts: list[np.ndarray]) -> dict:
+        """Pixel polylines of the chains and circle fragments (the fits are in the result)."""
+        return {"chains_px": [points.pixel_px[c] for c in chains],
+                "circle_fragments_px": [points.pixel_px[c] for c in circle_parts]}
 
     # ----------------------------------------------------------------- circle
     def _circle(self, points: LinePoints, circle_parts: list[np.ndarray],

@@ -110,7 +110,7 @@ def test_split_and_merge_fragments():
 RENDERER = CameraRenderer(CameraImageParameters())
 
 
-def _find(scene, camera_name="top", classifier="table", image_params=None):
+def _find(scene, camera_name="top", classifier="table", image_params=None, debug=False):
     renderer = RENDERER if image_params is None else CameraRenderer(image_params)
     image = renderer.render(scene, camera_name, np.random.default_rng(0))
     camera = camera_model_from_sensors(camera_name, renderer.intrinsics, scene.head_yaw_rad,
@@ -118,7 +118,8 @@ def _find(scene, camera_name="top", classifier="table", image_params=None):
     grid = build_scan_grid(camera)
     classes = make_classifier(classifier).classify(sample(image, grid))
     segments = segments_from(grid, classes)
-    return LineFinder().find(camera, grid, classes, segments, field_boundary(grid, classes, segments))
+    return LineFinder().find(camera, grid, classes, segments, field_boundary(grid, classes, segments),
+                             debug)
 
 
 def test_rendered_goal_area_gives_lines_and_its_corners():
@@ -146,3 +147,17 @@ def test_rendered_penalty_mark_is_found_next_to_the_penalty_area_line(x, y, thet
     assert result.penalty_mark_robot_mm is not None
     assert np.hypot(*(result.penalty_mark_robot_mm - truth)) < 60.0
     assert result.penalty_mark_percepts().mark is not None
+
+
+def test_debug_layer_only_when_asked():
+    scene = CameraScene(2900.0, -300.0, -0.67, head_pitch_rad=0.3)
+    assert _find(scene).debug == {}
+    debug = _find(scene, debug=True).debug
+    assert len(debug["chains_px"]) >= 3 and debug["chains_px"][0].shape[1] == 2
+
+
+def test_tableless_classifier_in_darker_noisy_light_keeps_the_corner():
+    scene = CameraScene(2900.0, -300.0, -0.67, head_pitch_rad=0.3)
+    result = _find(scene, classifier="tableless", image_params=CameraImageParameters(
+        brightness_factor=0.7, noise_sigma_levels=6.0, motion_blur_px=3.0))
+    assert "L" in [c.kind for c in result.crossings]
