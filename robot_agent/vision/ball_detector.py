@@ -57,7 +57,8 @@ class BallDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     max_fit_error_ratio: float = 0.16  # rms edge residual over the radius (plus 0.4 px)
     min_ball_colour_fraction: float = 0.85  # white or black inside the circle
     min_white_fraction: float = 0.25
-    min_black_fraction: float = 0.08  # inside the circle: lines, posts and robots have none
+    min_black_fraction: float = 0.08  # patches inside: lines, posts and robots have none
+    patch_brightness_ratio: float = 0.6  # grey this much darker than the ball's white is a patch
     min_field_around_fraction: float = 0.55  # field on a ring at 1.6 radii
     centre_sigma_px: float = 0.7  # uncertainty of the fitted centre
     covariance_floor_mm: float = 15.0
@@ -90,6 +91,8 @@ class BallDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
                      "min_white_fraction", "min_black_fraction", "min_field_around_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be within 0..1")
+        if not 0.0 < self.patch_brightness_ratio < 1.0:
+            raise ValueError("patch_brightness_ratio must be within (0, 1)")
         if not 0.05 <= self.centre_sigma_px <= 20.0:
             raise ValueError("centre_sigma_px must be within 0.05..20")
         if not 0.0 <= self.covariance_floor_mm <= 1000.0:
@@ -155,7 +158,7 @@ class BallDetector:
         keep = (valid & (radius >= p.min_radius_px) & (ratio >= p.min_chord_ratio)
                 & (chord <= p.max_chord_ratio * 2.0 * radius + p.chord_slack_px))
         middle, radius, ratio = middle[keep], radius[keep], ratio[keep]
-        order = np.argsort(np.abs(np.log(ratio)), kind="stable")
+        order = np.argsort(np.abs(np.log(ratio)), kind="stable")[: 4 * p.max_candidates]
         chosen: list[int] = []
         for index in order.tolist():  # greedy: one candidate per ball-sized neighbourhood
             if all(np.hypot(*(middle[index] - middle[j])) > radius[j] for j in chosen):
@@ -206,16 +209,23 @@ class BallDetector:
         return fitted_centres, fitted_radii, good
 
     # ----------------------------------------------------------------- colour
-    @staticmethod
-    def _interior(image_bgr: np.ndarray, pixels: PixelClassifier, centres: np.ndarray,
+    def _interior(self, image_bgr: np.ndarray, pixels: PixelClassifier, centres: np.ndarray,
                   radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Fractions (K,) of white and of black pixels in discs (of the in-image pattern)."""
+        """Fractions (K,) of white and of patch pixels in discs (of the in-image pattern).
+        A patch pixel is black, or grey and much darker than the disc's white (blur and
+        noise turn small black patches grey)."""
         inner = centres[:, None, :] + radii[:, None, None] * _INTERIOR  # (K, 25, 2)
         colours, inside = read_pixels(image_bgr, inner)
         classes = pixels.classify(colours)
+        values = colours.astype(np.float32)
+        brightness = values.mean(axis=-1)
+        saturation = values.max(axis=-1) - values.min(axis=-1)
+        white_level = np.where(inside, brightness, 0.0).max(axis=1, keepdims=True)
+        grey_dark = ((saturation <= np.maximum(40.0, 0.3 * brightness))
+                     & (brightness <= self.params.patch_brightness_ratio * white_level))
         count = np.maximum(inside.sum(axis=1), 1)
         return (((classes == WHITE) & inside).sum(axis=1) / count,
-                ((classes == BLACK) & inside).sum(axis=1) / count)
+                (((classes == BLACK) | grey_dark) & inside).sum(axis=1) / count)
 
     def _colours_fit(self, image_bgr: np.ndarray, pixels: PixelClassifier, centres: np.ndarray,
                      radii: np.ndarray) -> np.ndarray:

@@ -3,8 +3,8 @@
 Why from the feet: a robot's position is where it touches the carpet, and on a radial scan
 line that is where the field ends and a long non-field run begins (the robot rises far
 above the ground in the image, unlike lines or the ball). Candidate feet close to each
-other on the ground are one robot. Each robot is verified on the world vertical above the
-middle of its feet (a few pixels projected from the camera model): white legs low down
+other on the ground are one robot. Each robot is verified on the world vertical above its
+nearest foot point (a few pixels projected from the camera model): white legs low down
 and the jersey at torso height make a standing robot; a jersey close to the ground with
 nothing above it a fallen one. The jersey's colour, compared with the two teams' field
 player and goalkeeper colours by chromaticity (brightness-free, so darker light does not
@@ -39,6 +39,7 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     min_run_fraction: float = 0.2  # non-field run over the robot's expected image height
     cluster_mm: float = 300.0  # feet closer than this on the ground are one robot
     centre_offset_mm: float = 70.0  # the robot's ground point lies behind its nearest foot
+    column_offsets_mm: tuple[float, ...] = (-120.0, -60.0, 0.0, 60.0, 120.0)  # sideways
     leg_heights_mm: tuple[float, float] = (60.0, 200.0)
     torso_heights_mm: tuple[float, float] = (250.0, 420.0)
     lying_height_mm: float = 130.0  # a fallen robot's body is below this
@@ -58,6 +59,9 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("min_run_fraction must be within (0, 1]")
         if not 10.0 <= self.cluster_mm <= 2000.0 or not 0.0 <= self.centre_offset_mm <= 500.0:
             raise ValueError("cluster_mm must be within 10..2000, centre_offset_mm 0..500")
+        if not 1 <= len(self.column_offsets_mm) <= 16 or any(
+                abs(c) > 1000.0 for c in self.column_offsets_mm):
+            raise ValueError("1..16 column_offsets_mm, each within -1000..1000")
         for name in ("leg_heights_mm", "torso_heights_mm"):
             low, high = getattr(self, name)
             if not 0.0 <= low < high <= self.robot_height_mm:
@@ -78,7 +82,7 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("covariance_floor_mm must be within 0..1000")
 
 
-_HEIGHT_SAMPLES = 20  # pixels read up the vertical above a robot's feet
+_HEIGHT_SAMPLES = 16  # pixels read up each vertical above a robot's feet
 
 
 class RobotDetector:
@@ -88,6 +92,7 @@ class RobotDetector:
         self.params = params or RobotDetectorParameters()
         p = self.params
         self._heights_mm = np.linspace(20.0, p.robot_height_mm - 20.0, _HEIGHT_SAMPLES)
+        self._columns_mm = np.array(p.column_offsets_mm, float)
         teams, references = [], []
         for team, colours in p.team_jerseys_bgr:
             for colour in colours:
@@ -104,75 +109,104 @@ class RobotDetector:
         pixels = PixelClassifier.for_image(image_bgr, grid, classes, self.params.colour_rule)
         if pixels is None:
             return RobotPercepts()
-        feet = self.feet(camera, grid, classes)
+        feet, foot_pixels, tall = self.feet(camera, grid, classes)
         if len(feet) == 0:
             return RobotPercepts()
-        percepts = []
-        for foot in feet:
-            percept = self._verify(image_bgr, pixels, camera, foot)
-            if percept is not None:
-                percepts.append(percept)
-        return RobotPercepts(robots=tuple(percepts))
+        return self._verify(image_bgr, pixels, camera, feet, foot_pixels, tall)
 
     # ----------------------------------------------------------------- candidates
-    def feet(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray) -> np.ndarray:
-        """Ground points (R, 2) where tall non-field runs rise from the field, one per
-        robot-sized cluster (its nearest point)."""
+    def feet(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray,
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ground points (R, 2) where tall non-field runs rise from the field, nearest
+        first, with the pixel (R, 2) where each run starts and the robot's expected image
+        height there (R,)."""
         p = self.params
         runs = nonfield_runs(grid, classes)
         first, last, line = runs.first[runs.field_before], runs.last[runs.field_before], \
             runs.line[runs.field_before]
         ground = 0.5 * (grid.ground_robot_mm[first] + grid.ground_robot_mm[first - 1])
-        camera_xy = camera.position_field_mm[:2]
-        distance = np.hypot(*(ground - camera_xy).T)
+        distance = np.hypot(*(ground - camera.position_field_mm[:2]).T)
         tall = mean_focal_px(camera) * p.robot_height_mm / np.maximum(distance, 1.0)
         length = np.hypot(grid.u_px[last] - grid.u_px[first], grid.v_px[last] - grid.v_px[first])
         at_border = last == grid.line_start[line + 1] - 1
         keep = (np.isfinite(distance) & (distance <= p.max_distance_mm)
                 & ((length >= p.min_run_fraction * tall) | at_border))
-        ground, distance = ground[keep], distance[keep]
-        order = np.argsort(distance, kind="stable")
+        order = np.flatnonzero(keep)[np.argsort(distance[keep], kind="stable")]
+        pixels = np.column_stack([grid.u_px[first[order]], grid.v_px[first[order]]]).astype(float)
+        return ground[order], pixels, tall[order]
+
+    def _one_per_robot(self, feet_mm: np.ndarray, pixels: np.ndarray, tall: np.ndarray,
+                       verified: np.ndarray) -> np.ndarray:
+        """Indices of the verified candidates kept, nearest first: one is dropped when it
+        lies on the ground near a kept one or, in the image, within a kept robot's outline
+        (the field seen below an arm starts runs too, their ground points far behind)."""
+        half_width = tall * self.params.cluster_mm / self.params.robot_height_mm
         chosen: list[int] = []
-        for index in order.tolist():  # nearest first: the foot nearest the camera
-            if all(np.hypot(*(ground[index] - ground[j])) > p.cluster_mm for j in chosen):
+        for index in np.flatnonzero(verified).tolist():
+            u, v = pixels[index]
+            if all(np.hypot(*(feet_mm[index] - feet_mm[j])) > self.params.cluster_mm
+                   and not (abs(u - pixels[j, 0]) < half_width[j]
+                            and pixels[j, 1] - tall[j] < v <= pixels[j, 1] + 2.0)
+                   for j in chosen):
                 chosen.append(index)
-        return ground[chosen]
+        return np.array(chosen, int)
 
     # ----------------------------------------------------------------- verification
     def _verify(self, image_bgr: np.ndarray, pixels: PixelClassifier, camera: CameraModel,
-                foot_mm: np.ndarray) -> RobotPercept | None:
+                feet_mm: np.ndarray, foot_pixels: np.ndarray, tall: np.ndarray,
+                ) -> RobotPercepts:
+        """Samples up a few verticals across each robot, from its nearest foot point
+        sideways (the middle alone may look between the legs, and seen from the side the
+        arm hides most of the jersey): standing, fallen or nothing."""
         p = self.params
-        away = foot_mm - camera.position_field_mm[:2]
-        away /= max(float(np.hypot(*away)), 1e-9)
-        centre = foot_mm + p.centre_offset_mm * away
-        points = np.column_stack([np.repeat(centre[None], _HEIGHT_SAMPLES, 0), self._heights_mm])
-        image_points, in_front = camera.project_field_to_pixel(points)
+        away = feet_mm - camera.position_field_mm[:2]
+        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
+        side = np.column_stack([-away[:, 1], away[:, 0]])
+        centres = feet_mm + p.centre_offset_mm * away  # (R, 2)
+        bases = feet_mm[:, None, :] + self._columns_mm[None, :, None] * side[:, None, :]  # (R, C, 2)
+        z = self._heights_mm
+        rows, columns = len(feet_mm), len(self._columns_mm)
+        points = np.concatenate([np.repeat(bases[:, :, None, :], len(z), 2),
+                                 np.broadcast_to(z[None, None, :, None],
+                                                 (rows, columns, len(z), 1))], axis=3)
+        image_points, in_front = camera.project_field_to_pixel(points.reshape(rows, -1, 3))
         colours, inside = read_pixels(image_bgr, image_points)
         inside &= in_front
         classes = pixels.classify(colours)
         jersey = inside & (classes != FIELD) & (
             (classes == BLACK) | (pixels.saturation_ratio(colours) >= p.jersey_saturation))
-        white = inside & (classes == WHITE)
+        white = (inside & (classes == WHITE)).reshape(rows, columns, -1)
         body = inside & (classes != FIELD)
-        z = self._heights_mm
-        legs = (z >= p.leg_heights_mm[0]) & (z <= p.leg_heights_mm[1]) & inside
-        torso = (z >= p.torso_heights_mm[0]) & (z <= p.torso_heights_mm[1])
-        low = z <= p.lying_height_mm
-        high = z > p.torso_heights_mm[0]
-        standing = (legs.sum() >= 2 and white[legs].mean() >= p.min_leg_white
-                    and jersey[torso].sum() >= p.min_jersey_samples)
-        fallen = (not standing and jersey[low].sum() >= p.min_jersey_samples
-                  and body[low & inside].mean() >= 0.7
-                  and (not (high & inside).any() or body[high & inside].mean() <= 0.3))
-        if not (standing or fallen):
-            return None
-        chosen = jersey & (torso if standing else low)
-        team = self._team(colours[chosen], classes[chosen])
-        foot_pixel, _ = camera.project_field_to_pixel(np.array([*foot_mm, 0.0]))
-        covariance = ground_covariance(camera, foot_pixel[None], 0.0, p.foot_sigma_px,
-                                       p.covariance_floor_mm)[0]
-        return RobotPercept(position_robot_mm=(float(centre[0]), float(centre[1])),
-                            covariance_robot_mm2=covariance, team=team, fallen=fallen)
+        heights = np.tile(z, columns)
+        leg_band = (z >= p.leg_heights_mm[0]) & (z <= p.leg_heights_mm[1])
+        legs = leg_band[None, None, :] & inside.reshape(rows, columns, -1)
+        # A column shows legs when it is white enough there and nothing but robot from the
+        # ground up to the legs' top (a line in front, or the field below an arm, is not).
+        to_leg_top = (z <= p.leg_heights_mm[1])[None, None, :] & inside.reshape(rows, columns, -1)
+        solid = ~(to_leg_top & ~body.reshape(rows, columns, -1)).any(axis=2)
+        leg_white = ((white & legs).sum(2) >= p.min_leg_white * np.maximum(legs.sum(2), 1)) & (
+            legs.sum(2) >= 2) & solid  # (R, C)
+        torso = ((heights >= p.torso_heights_mm[0]) & (heights <= p.torso_heights_mm[1]))[None]
+        low = (heights <= p.lying_height_mm)[None] & inside
+        high = (heights > p.torso_heights_mm[0])[None] & inside
+        standing = leg_white.any(axis=1) & ((jersey & torso).sum(1) >= p.min_jersey_samples)
+        fallen = (~standing & ((jersey & low).sum(1) >= p.min_jersey_samples)
+                  & ((body & low).sum(1) >= 0.7 * np.maximum(low.sum(1), 1))
+                  & ((body & high).sum(1) <= 0.3 * high.sum(1)))
+        found = self._one_per_robot(feet_mm, foot_pixels, tall, standing | fallen)
+        if len(found) == 0:
+            return RobotPercepts()
+        covariances = ground_covariance(camera, foot_pixels[found], 0.0, p.foot_sigma_px,
+                                        p.covariance_floor_mm)
+        robots = []
+        for index, covariance in zip(found.tolist(), covariances):
+            chosen = jersey[index] & (torso[0] if standing[index] else low[index])
+            robots.append(RobotPercept(
+                position_robot_mm=(float(centres[index, 0]), float(centres[index, 1])),
+                covariance_robot_mm2=covariance, team=self._team(colours[index][chosen],
+                                                                 classes[index][chosen]),
+                fallen=bool(fallen[index])))
+        return RobotPercepts(robots=tuple(robots))
 
     def _team(self, colours_bgr: np.ndarray, classes: np.ndarray) -> int:
         """The team whose jersey colour is nearest: black ones among the dark references,
