@@ -144,6 +144,7 @@ class ZmpIpController:
         self.tail = np.zeros(2)
         self._tail_rate = params.dt / TAIL_TIME_CONSTANT
         self._history: deque[np.ndarray] = deque(maxlen=16)
+        self._a0_powers = [np.linalg.matrix_power(self.gains.a0, k) for k in range(16)]
 
     # ----------------------------------------------------------------------- state
     def reset(self, com: np.ndarray | tuple[float, float],
@@ -205,20 +206,48 @@ class ZmpIpController:
         relative[0] -= origin
         relative[2] -= origin
         u = -g.gi * self.error_sum - g.gx @ relative - g.gd @ (preview[:n] - origin)
-        new = g.a0 @ x
-        new[2] += g.b0[2] * u
+        new_correction = 0.0
         if measurement is not None and ratio > 0.0:
-            estimate_com = self._past(com_delay)[0]
-            estimate_zmp = self._past(zmp_delay)[2]
-            innovation = np.array([measurement[0] - estimate_com,
-                                   measurement[1] - estimate_zmp])
-            # A row without a measurement (NaN) adds nothing.
-            new += ratio * (g.l @ np.nan_to_num(innovation, nan=0.0))
+            x, new_correction = self._correct(measurement, ratio, com_delay, zmp_delay)
+        new = g.a0 @ x + new_correction
+        new[2] += g.b0[2] * u
         self._history.append(x)
         self.state = new
         self.last_ref = preview[0].copy()
         self.last_input = u
         return new
+
+    def _correct(self, measurement: np.ndarray, ratio: float, com_delay: int,
+                 zmp_delay: int) -> tuple[np.ndarray, np.ndarray | float]:
+        """The observer's correction for a measurement of the frame ``delay`` ticks ago:
+        the innovation against that frame's estimate corrects the frame after it, and is
+        carried forward through the model (A0) to the stored estimates since and to the
+        current one. So a delayed measurement is not counted again on the next ticks
+        (comparing with stale, uncorrected estimates would apply the same error once per
+        tick of delay: a loop gain times the delay, which made the walk oscillate).
+        Returns the corrected current estimate and the correction of the next one (for
+        measurements without delay: the plain observer, L times the innovation)."""
+        g = self.gains
+        x = self.state.copy()
+        new_correction: np.ndarray | float = 0.0
+        history = self._history
+        for row, state_row, delay in ((0, 0, com_delay), (1, 2, zmp_delay)):
+            value = measurement[row]
+            if not np.all(np.isfinite(value)):
+                continue  # a row without a measurement adds nothing
+            delay = min(max(delay, 0), len(history))
+            past = x if delay == 0 else history[len(history) - delay]
+            correction = ratio * np.outer(g.l[:, row], value - past[state_row])
+            if delay == 0:
+                new_correction = new_correction + correction
+                continue
+            # history[-delay] is frame k - delay: frames k - delay + 1 .. k get
+            # A0^0, A0^1, .. A0^(delay - 1) times the correction.
+            for age in range(delay - 1, 0, -1):
+                index = len(history) - age
+                history[index] = history[index] + self._a0_powers[delay - 1 - age] @ correction
+            x = x + self._a0_powers[delay - 1] @ correction
+        return x, new_correction
 
     def _past(self, delay: int) -> np.ndarray:
         """The estimate of ``delay`` frames before the current one (the current if 0)."""

@@ -1,6 +1,7 @@
-"""The walking engine on the articulated Nao in DART (world_sim.dynamic_robot): a first
-check of the default parameters, not the issue's acceptance benchmark. Slow (about a
-minute each): ``pytest -m slow tests/unit/test_motion_dynamic.py``."""
+"""The walking engine on the articulated Nao in DART (world_sim.dynamic_robot), driven by
+walk_bench's trial runner with the robot's own sensors: the issue's acceptance figures
+for the default parameters. Slow (up to about 20 s each):
+``pytest -m slow tests/unit/test_motion_dynamic.py``."""
 
 from __future__ import annotations
 
@@ -8,54 +9,54 @@ import math
 
 import pytest
 
-from match_runtime.messages import Pose2D
-from robot_agent.motion_engine import nao_model as nao
-from robot_agent.motion_engine.walking_engine import WalkingEngine
+pytest.importorskip("world_sim.dynamic_robot")
 
-dynamic = pytest.importorskip("world_sim.dynamic_robot")
+from robot_agent.motion_engine import walk_bench as wb  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
 
-def _walk(speed, seconds: float):
-    engine = WalkingEngine()
-    world = dynamic.DynamicWorld([(1, 1)], dynamic.DynamicParams(substep_s=0.002))
-    key = world.robot_keys()[0]
-    stand = engine.stand_joints()
-    names = nao.SENSOR_JOINT_NAMES
-    world.reset_standing(key, Pose2D(0.0, 0.0, 0.0), dict(zip(names, nao.to_names(stand, names))))
-    robot = world.robot(key)
-    engine.request_speed(*speed)
-    track, heading, last = [], 0.0, 0.0
-    for tick in range(round(seconds / 0.01)):
-        frame = engine.tick()
-        world.set_targets(key, dict(zip(names, nao.to_names(frame.joints, names))))
-        world.step(0.01)
-        pose = robot.pose()
-        heading += math.remainder(pose.theta_rad - last, 2.0 * math.pi)
-        last = pose.theta_rad
-        track.append((tick * 0.01, pose.x_mm / 1000.0, pose.y_mm / 1000.0, heading))
-        if robot.fallen:
-            return track, True
-    return track, False
-
-
-def _steady(track, start: float):
-    """Speed (m/s) and turn rate (rad/s) from ``start`` s to the end."""
-    rows = [r for r in track if r[0] >= start]
-    (t0, x0, y0, h0), (t1, x1, y1, h1) = rows[0], rows[-1]
-    return math.hypot(x1 - x0, y1 - y0) / (t1 - t0), (h1 - h0) / (t1 - t0)
-
-
 def test_stands_still():
-    track, fell = _walk((0.0, 0.0, 0.0), 3.0)
-    assert not fell
-    assert math.hypot(track[-1][1], track[-1][2]) < 0.005
+    trial = wb.run_trial(None, 3.0)
+    assert trial.fell_s is None
+    _, x0, y0, _ = trial.track[0]
+    _, x1, y1, _ = trial.track[-1]
+    assert math.hypot(x1 - x0, y1 - y0) < 0.005
 
 
-@pytest.mark.parametrize("speed, seconds", [((0.3, 0.0, 0.0), 20.0), ((0.0, 0.15, 0.0), 12.0)])
-def test_walks_without_falling_at_the_requested_speed(speed, seconds):
-    track, fell = _walk(speed, seconds)
-    assert not fell
-    measured, _ = _steady(track, 5.0)
-    assert measured == pytest.approx(math.hypot(speed[0], speed[1]), rel=0.1)
+def test_walks_30_s_at_0_3_mps_without_falling():
+    trial = wb.run_trial((0.3, 0.0, 0.0), 30.0)
+    assert trial.fell_s is None
+    vx, vy, vr = trial.robot_frame_speed(wb.SETTLE_S + wb.MEASURE_FROM_S)
+    assert vx == pytest.approx(0.3, rel=0.1)
+    assert abs(vy) < 0.03
+    assert abs(math.degrees(vr)) < 3.0  # heading drift, deg/s
+
+
+@pytest.mark.parametrize("speed", [(0.0, wb.SIDEWAYS_MPS, 0.0), (0.0, -wb.SIDEWAYS_MPS, 0.0),
+                                   (0.0, 0.0, wb.TURN_RADPS), (0.0, 0.0, -wb.TURN_RADPS),
+                                   wb.OMNI_SPEED])
+def test_walks_at_the_requested_speed(speed):
+    trial = wb.run_trial(speed, 12.0)
+    assert trial.fell_s is None
+    measured = trial.robot_frame_speed(wb.SETTLE_S + wb.MEASURE_FROM_S)
+    for m, r in zip(measured, speed):
+        if r != 0.0:
+            assert m == pytest.approx(r, rel=0.1)
+
+
+def test_stops_within_one_step_of_the_request():
+    stop_s = wb.SETTLE_S + 3.0
+    trial = wb.run_trial((0.2, 0.0, 0.0), 7.0, stop_at_s=stop_s)
+    assert trial.fell_s is None
+    assert max(trial.steps) - trial.steps_planned_at_stop <= 1
+    assert trial.standing[-1]
+    _, x0, y0, _ = trial.track[-100]
+    _, x1, y1, _ = trial.track[-1]
+    assert math.hypot(x1 - x0, y1 - y0) < 0.005  # at rest for the last second
+
+
+def test_starts_from_standing_at_0_3_mps():
+    trial = wb.run_trial((0.3, 0.0, 0.0), 4.0)
+    assert trial.fell_s is None
+    assert trial.robot_frame_speed(wb.SETTLE_S + 2.0)[0] > 0.2

@@ -86,13 +86,9 @@ def _plant_run(ratio: float, delay: int = 0, ticks: int = 400) -> tuple[np.ndarr
     errors, reals = [], []
     for _ in range(ticks):
         measured = history[max(0, len(history) - 1 - delay)]
-        estimate = controller.state.copy()
-        new = controller.step(ref, np.array([measured[0], measured[2]]), ratio,
-                              zmp_delay=delay, com_delay=delay)
-        u = (new[2] - (gains.a0 @ estimate)[2]) / gains.b0[2]  # the input it applied
-        u -= ratio * (gains.l @ (np.array([measured[0], measured[2]])
-                                 - np.array([controller._past(delay + 1)[0],
-                                             controller._past(delay + 1)[2]])))[2] / gains.b0[2]
+        controller.step(ref, np.array([measured[0], measured[2]]), ratio,
+                        zmp_delay=delay, com_delay=delay)
+        u = controller.last_input  # the input it applied
         real = gains.a0 @ real + np.outer(gains.b0, u)
         history.append(real.copy())
         errors.append(np.max(np.abs(real - controller.state)))

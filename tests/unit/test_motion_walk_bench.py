@@ -1,0 +1,71 @@
+"""The walking benchmark (robot_agent.motion_engine.walk_bench): its measurement helpers on
+made-up tracks, and a quick run of the whole benchmark in DART (slow)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from robot_agent.motion_engine import walk_bench as wb
+
+
+def _circle_track(v_mps: float, vr_radps: float, seconds: float):
+    """A robot driving a circle at (v, 0, vr): positions from the exact arc."""
+    track = []
+    for k in range(round(seconds / 0.01) + 1):
+        t = k * 0.01
+        heading = vr_radps * t
+        if vr_radps == 0.0:
+            x, y = v_mps * t, 0.0
+        else:
+            radius = v_mps / vr_radps
+            x, y = radius * math.sin(heading), radius * (1.0 - math.cos(heading))
+        track.append((t, x, y, heading))
+    return track
+
+
+def test_robot_frame_speed_of_a_straight_walk():
+    trial = wb.Trial(track=[(t, x + 1.0, 2.0 - x, -math.pi / 4.0)
+                            for t, x, _, _ in _circle_track(0.2, 0.0, 4.0)])
+    vx, vy, vr = trial.robot_frame_speed(1.0)
+    assert vx == pytest.approx(0.2 * math.sqrt(2.0), rel=1e-6)
+    assert vy == pytest.approx(0.0, abs=1e-9)
+    assert vr == pytest.approx(0.0, abs=1e-12)
+
+
+def test_robot_frame_speed_while_turning_stays_forward():
+    """On a circle the field-frame displacement shrinks, the robot-frame speed does not."""
+    trial = wb.Trial(track=_circle_track(0.1, 1.0, 10.0))
+    vx, vy, vr = trial.robot_frame_speed(2.0, 8.0)
+    assert vx == pytest.approx(0.1, rel=1e-3)
+    assert abs(vy) < 0.1 * 0.01
+    assert vr == pytest.approx(1.0, rel=1e-9)
+
+
+def test_within_is_relative_to_the_request():
+    assert wb._within(0.95, 1.0) and wb._within(-0.14, -0.15)
+    assert not wb._within(0.85, 1.0) and not wb._within(0.15, -0.15)
+
+
+def test_rms_in_mm():
+    assert wb._rms_mm([0.003, -0.004]) == pytest.approx(1000.0 * math.sqrt(12.5e-6))
+    assert math.isnan(wb._rms_mm([]))
+
+
+@pytest.mark.slow
+def test_quick_benchmark_reports_every_figure():
+    pytest.importorskip("world_sim.dynamic_robot")
+    result = wb.measure_walking(seed=0, quick=True)
+    for key in ("max_stable_forward_mps", "sideways_mps", "turn_degps", "omni_ok",
+                "stop_within_one_step", "start_from_standing_ok", "zmp_rms_mm_feedback",
+                "zmp_rms_mm_no_feedback", "push_impulse_ns_feedback",
+                "push_impulse_ns_no_feedback", "push_survival_ratio"):
+        assert key in result
+    assert result["max_stable_forward_mps"] >= 0.27
+    assert result["sideways_mps"] == pytest.approx(0.15, rel=0.1)
+    assert result["turn_degps"] == pytest.approx(60.0, rel=0.1)
+    assert result["stop_within_one_step"] and result["start_from_standing_ok"]
+    assert 0.0 < result["push_impulse_ns_no_feedback"] < wb.PUSH_MAX_NS
+    assert result["push_survival_ratio"] == pytest.approx(
+        result["push_impulse_ns_feedback"] / result["push_impulse_ns_no_feedback"])
