@@ -49,6 +49,7 @@ PHASES = (LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK)
 # The servos lag their targets (DART: about 20 ms, and saturated at their top speed during
 # a strike): the strike's end pose is held this long so the foot arrives there.
 EXECUTE_HOLD_S = 0.08
+_TORSO_YAW_STEPS = 4
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 
@@ -75,6 +76,7 @@ class KickPlan:
     prepare_ankle: tuple[float, float]  # kicking ankle before the strike
     end_ankle: tuple[float, float]  # after the follow-through
     strike_speed: float  # m/s of the contact point at the ball
+    ball_fraction: float  # share of the strike path before the ball centre
     strike_ticks: int  # the strike itself; then the end pose is held
     execute_ticks: int  # strike and hold
     clipped: bool  # the reach box moved the strike off the ball's line or halved it
@@ -194,8 +196,10 @@ class KickEngine:
         # middle of the strike (near the ball), is the strike speed.
         ticks = max(3, round(1.5 * path / self.strike_speed / self.dt))
         hold = self._ticks(EXECUTE_HOLD_S)
+        before = math.hypot(ball[0] - cx - prepare_c[0], ball[1] - cy - prepare_c[1])
+        fraction = min(1.0, before / path) if path > 1e-9 else 1.0
         return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c, end_c,
-                        self.strike_speed, ticks, ticks + hold, clip_a or clip_b)
+                        self.strike_speed, fraction, ticks, ticks + hold, clip_a or clip_b)
 
     def _on_line(self, kicking: int, standing: tuple[float, float], along,
                  distance: float) -> tuple[tuple[float, float], bool]:
@@ -290,19 +294,20 @@ class KickEngine:
                         _lerp(stand_k[1], plan.prepare_ankle[1], move_y), z,
                         plan.foot_yaw * move_y)
             elif self.phase == EXECUTE:
+                # Level up to the ball, then rising to the lift height: an outstretched leg
+                # that sank would stamp the foot on the floor.
                 f = _smooth(self._tick / plan.strike_ticks)
+                rise = (f - plan.ball_fraction) / (1.0 - plan.ball_fraction) \
+                    if plan.ball_fraction < 1.0 else 0.0
                 foot = (_lerp(plan.prepare_ankle[0], plan.end_ankle[0], f),
-                        _lerp(plan.prepare_ankle[1], plan.end_ankle[1], f), p.strike_height,
-                        plan.foot_yaw)
+                        _lerp(plan.prepare_ankle[1], plan.end_ankle[1], f),
+                        _lerp(p.strike_height, p.lift_height, _smooth(rise)), plan.foot_yaw)
                 if not self._contact_done and self._touches(plan, foot):
                     contact = True
                     self._contact_done = True
-            else:  # up first, off the ball, then back
+            else:  # a pause up there (the servos catch up), back, then down
                 move = _smooth((u - 0.3) / 0.5)
-                if u < 0.3:
-                    z = _lerp(p.strike_height, p.lift_height, _smooth(u / 0.3))
-                else:
-                    z = p.lift_height * (1.0 - _smooth((u - 0.7) / 0.3))
+                z = p.lift_height * (1.0 - _smooth((u - 0.7) / 0.3))
                 foot = (_lerp(plan.end_ankle[0], stand_k[0], move),
                         _lerp(plan.end_ankle[1], stand_k[1], move), z,
                         plan.foot_yaw * (1.0 - move))
@@ -328,24 +333,45 @@ class KickEngine:
     def _solve(self, com: tuple[float, float], height: float, roll: float,
                foot: tuple[float, float, float, float], kicking: int,
                left_weight: float) -> tuple[list[float], bool]:
-        # One HipYawPitch motor turns both feet against the torso in opposite senses: the
-        # torso turns by half the kicking foot's yaw, so both legs need the same HipYawPitch.
-        body = kin.rpy_tuple(roll, 0.0, foot[3] / 2.0)
         cl = kin.center_of_mass_list(self._joints)
-        torso = (com[0] - (body[0] * cl[0] + body[1] * cl[1] + body[2] * cl[2]),
-                 com[1] - (body[3] * cl[0] + body[4] * cl[1] + body[5] * cl[2]),
-                 height - (body[6] * cl[0] + body[7] * cl[1] + body[8] * cl[2]))
-        targets = []
-        for side in (nao.LEFT, nao.RIGHT):
-            if side == kicking:
-                x, y, z, yaw = foot
-            else:
-                x, y = self.stand_feet[side]
-                z = yaw = 0.0
-            rot_w = kin.rpy_tuple(0.0, 0.0, yaw)
-            d = (x - torso[0], y - torso[1], z + nao.FOOT_HEIGHT - torso[2])
-            targets.append((kin._mtm(body, rot_w), kin._mtv(body, d)))
-        ql, qr, reachable = kin.legs_inverse_tuples(targets[0], targets[1], left_weight)
+
+        def targets(torso_yaw: float):
+            body = kin.rpy_tuple(roll, 0.0, torso_yaw)
+            torso = (com[0] - (body[0] * cl[0] + body[1] * cl[1] + body[2] * cl[2]),
+                     com[1] - (body[3] * cl[0] + body[4] * cl[1] + body[5] * cl[2]),
+                     height - (body[6] * cl[0] + body[7] * cl[1] + body[8] * cl[2]))
+            out = []
+            for side in (nao.LEFT, nao.RIGHT):
+                if side == kicking:
+                    x, y, z, yaw = foot
+                else:
+                    x, y = self.stand_feet[side]
+                    z = yaw = 0.0
+                rot_w = kin.rpy_tuple(0.0, 0.0, yaw)
+                d = (x - torso[0], y - torso[1], z + nao.FOOT_HEIGHT - torso[2])
+                out.append((kin._mtm(body, rot_w), kin._mtv(body, d)))
+            return out
+
+        def hip_yaw_pitch_gap(torso_yaw: float) -> float:
+            (rl, pl), (rr, pr) = targets(torso_yaw)
+            return float(kin.leg_inverse(nao.LEFT, rl, pl)[0][0]
+                         - kin.leg_inverse(nao.RIGHT, rr, pr)[0][0])
+
+        # One HipYawPitch motor turns both feet against the torso: a yawed kicking foot
+        # needs the torso turned (about half the foot's yaw) until both legs ask for the
+        # same HipYawPitch (secant steps).
+        torso_yaw = foot[3] / 2.0
+        if abs(foot[3]) > 1e-6:
+            a, b = torso_yaw, torso_yaw + 0.05
+            ga, gb = hip_yaw_pitch_gap(a), hip_yaw_pitch_gap(b)
+            for _ in range(_TORSO_YAW_STEPS):
+                if abs(gb - ga) < 1e-9:
+                    break
+                a, b, ga = b, b - gb * (b - a) / (gb - ga), gb
+                gb = hip_yaw_pitch_gap(b)
+            torso_yaw = b
+        targets_lr = targets(torso_yaw)
+        ql, qr, reachable = kin.legs_inverse_tuples(targets_lr[0], targets_lr[1], left_weight)
         joints = list(self.stand_joints.tolist())
         joints[nao.L_LEG:nao.L_LEG + 6] = ql
         joints[nao.R_LEG:nao.R_LEG + 6] = qr
