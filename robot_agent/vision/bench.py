@@ -17,8 +17,8 @@ direction per frame; ``dark`` scales the light by 0.7 and uses the colour-table-
 classifier. The scenes depend on the seed and the frame index only, so all variants see
 the same scenes. Timing (``frame_ms_320x240``) is the median CPU time of the thread
 running ``VisionPipeline.process`` per frame (the render is not counted): CPU time and
-the median, because the bench shares its cores with other work; the wall times per
-frame and per stage are in the details. Everything else is deterministic.
+the median, because the bench shares its cores with other work; the details have the
+CPU time per stage and the wall time per frame. Everything else is deterministic.
 """
 
 from __future__ import annotations
@@ -327,7 +327,7 @@ class VisionTally:
                              "p90": float(np.percentile(cpu, 90))},
             "frame_wall_ms": {"mean": float(wall.mean()), "median": float(np.median(wall)),
                               "p90": float(np.percentile(wall, 90))},
-            "stage_wall_ms_mean": {stage: float(np.mean(values))
+            "stage_cpu_ms_mean": {stage: float(np.mean(values))
                               for stage, values in self.stage_ms.items()},
         }
 

@@ -60,7 +60,7 @@ class PenaltyMarkPercepts(Representation):
 class VisionPercepts(Struct, frozen=True, kw_only=True):
     """Everything the vision found in one image (robot frame, with covariances).
 
-    ``stage_ms``: wall time per pipeline stage (timing only, never used for decisions).
+    ``stage_ms``: CPU time per pipeline stage (timing only, never used for decisions).
     ``debug``: the debug layer (scan lines, classified samples, fits) or None when it was
     not requested.
     """

@@ -9,7 +9,8 @@ whole image: the detectors' verification scans read a few pixels around candidat
 
 All percepts are in the frame of the camera model: built from the robot's own joint
 angles with the torso at (0, 0, 0) (vision.camera_matrix) that is the robot frame. Each
-stage is timed (``VisionPercepts.stage_ms``, wall ms, for reports only). The debug layer
+stage is timed (``VisionPercepts.stage_ms``: CPU ms of the calling thread, so that other
+work on shared cores does not count; for reports only). The debug layer
 (grid, classes, boundary, line-finder points and fits) is kept only when asked for.
 """
 
@@ -89,11 +90,11 @@ class VisionPipeline:
                 debug: bool = False) -> VisionPercepts:
         """The percepts of one BGR image taken with ``camera`` (see the module doc)."""
         stage_ms: dict[str, float] = {}
-        clock = time.perf_counter()
+        clock = time.thread_time()
 
         def lap(stage: str) -> None:
             nonlocal clock
-            now = time.perf_counter()
+            now = time.thread_time()
             stage_ms[stage] = (now - clock) * 1000.0
             clock = now
 
