@@ -149,15 +149,17 @@ def test_the_strike_end_is_held_before_the_foot_comes_back():
     assert held[0][:2] == pytest.approx(plan.end_ankle, abs=0.002)
 
 
-def test_the_foot_goes_back_before_the_strike_and_up_before_it_returns():
+def test_the_foot_goes_back_before_the_strike_and_returns_from_up_high():
     frames = _play(_engine(), (3.0, 0.05), (0.15, 0.05))
     start = _kicking_ankle(frames[0], frames[-1].plan.kicking_side)
     prepare = [_kicking_ankle(f) for f in frames if f.phase == PREPARE]
     assert max(p[0] for p in prepare) <= start[0] + 1e-3  # never towards the ball
+    execute = [_kicking_ankle(f) for f in frames if f.phase == EXECUTE]
+    assert execute[-1][2] == pytest.approx(execute[0][2] + KICK.lift_height - KICK.strike_height,
+                                           abs=0.002)  # the follow-through rises
     back = [_kicking_ankle(f) for f in frames if f.phase == PREPARE_BACK]
-    first = back[: len(back) * 3 // 10]
-    assert np.ptp(np.array(first)[:, :2], axis=0).max() < 0.002  # lifts on the spot
-    assert first[-1][2] > back[0][2] + 0.005
+    first = np.array(back[: len(back) * 3 // 10])
+    assert np.ptp(first, axis=0).max() < 0.002  # waits up there, off the ball
 
 
 def test_a_ball_too_close_to_the_standing_foot_is_reported_as_clipped():
