@@ -28,6 +28,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 from msgspec import Struct
@@ -50,9 +51,17 @@ HEAD_YAW_LIMITS_RAD = (float(JOINT_MIN[JOINT_INDEX["HeadYaw"]]),
                        float(JOINT_MAX[JOINT_INDEX["HeadYaw"]]))
 HEAD_PITCH_LIMITS_RAD = (float(JOINT_MIN[JOINT_INDEX["HeadPitch"]]),
                          float(JOINT_MAX[JOINT_INDEX["HeadPitch"]]))
+CHI2_2DOF_95 = 5.991
 SUMMARY_KEYS = ("ball_recall_3m", "ball_recall_5m", "ball_precision", "crossing_type_accuracy",
                 "center_circle_recall", "center_circle_error_mm_2m", "goal_post_error_rel",
                 "frame_ms_320x240")
+
+
+class Percept(Protocol):
+    """What every percept type has (BallPercept, GoalPostPercept, ...)."""
+
+    position_robot_mm: tuple[float, float]
+    covariance_robot_mm2: tuple[float, float, float]
 
 
 class Gate(Struct, frozen=True, forbid_unknown_fields=True):
@@ -196,22 +205,23 @@ class TypeTally:
     true_detections: int = 0
     attribute_checked: int = 0  # kind / side / team, where the detection states one
     attribute_correct: int = 0
+    nees: list[float] = field(default_factory=list)  # squared Mahalanobis errors (2 dof)
 
-    def add(self, detections_mm: Sequence[tuple[float, float]], truths: Sequence[SeenObject],
-            gate: Gate, attribute: Callable[[int, int], bool | None] | None = None) -> None:
+    def add(self, detections: Sequence[Percept], truths: Sequence[SeenObject], gate: Gate,
+            attribute: Callable[[int, int], bool | None] | None = None) -> None:
         """One frame's detections against all objects of the type (visible or not)."""
-        self.detections += len(detections_mm)
+        self.detections += len(detections)
         for truth in truths:
             if truth.visible:
                 self.visible[_band(truth.distance_mm)] += 1
-        if not truths:
+        if not truths or not detections:
             return
         positions = np.array([t.position_robot_mm for t in truths])
         distances = np.array([t.distance_mm for t in truths])
-        for d, t in match_one_to_one(np.array(detections_mm), positions, distances, gate):
+        found = np.array([d.position_robot_mm for d in detections])
+        for d, t in match_one_to_one(found, positions, distances, gate):
             self.true_detections += 1
             truth = truths[t]
-            error = float(np.linalg.norm(np.subtract(detections_mm[d], truth.position_robot_mm)))
             if attribute is not None:
                 verdict = attribute(d, t)
                 if verdict is not None:
@@ -219,10 +229,17 @@ class TypeTally:
                     self.attribute_correct += int(verdict)
             if not truth.visible:
                 continue
+            offset = found[d] - positions[t]
+            error = float(np.hypot(*offset))
             band = _band(truth.distance_mm)
             self.found[band] += 1
             self.errors_mm[band].append(error)
             self.relative_errors.append(error / max(truth.distance_mm, 1.0))
+            xx, xy, yy = detections[d].covariance_robot_mm2
+            determinant = xx * yy - xy * xy
+            if determinant > 0.0:  # squared Mahalanobis distance of the error
+                self.nees.append(float((yy * offset[0] ** 2 - 2.0 * xy * offset[0] * offset[1]
+                                        + xx * offset[1] ** 2) / determinant))
 
     def recall_within(self, max_mm: float) -> float | None:
         bands = [i for i, (_, high) in enumerate(BANDS_MM) if high <= max_mm]
@@ -231,11 +248,6 @@ class TypeTally:
 
     def precision(self) -> float | None:
         return self.true_detections / self.detections if self.detections else None
-
-    def mean_error_within(self, max_mm: float) -> float | None:
-        errors = [e for i, (_, high) in enumerate(BANDS_MM) if high <= max_mm
-                  for e in self.errors_mm[i]]
-        return float(np.mean(errors)) if errors else None
 
     def report(self) -> dict:
         bands = {}
@@ -251,6 +263,10 @@ class TypeTally:
                 "true_detections": self.true_detections, "precision": self.precision(),
                 "relative_error_mean": (float(np.mean(self.relative_errors))
                                         if self.relative_errors else None),
+                # Consistent covariances: mean 2, 95 % within chi2(2) = 5.99.
+                "nees_mean": float(np.mean(self.nees)) if self.nees else None,
+                "nees_within_95": (float(np.mean(np.array(self.nees) <= CHI2_2DOF_95))
+                                   if self.nees else None),
                 "attribute_checked": self.attribute_checked,
                 "attribute_accuracy": (self.attribute_correct / self.attribute_checked
                                        if self.attribute_checked else None)}
@@ -272,27 +288,27 @@ class VisionTally:
 
     def add(self, percepts: VisionPercepts, truth: FrameTruth, teams: Sequence[int],
             params: VisionBenchParameters) -> None:
-        balls = [b.position_robot_mm for b in percepts.balls.balls]
+        balls = percepts.balls.balls
         self.ball.add(balls, [truth.ball] if truth.ball is not None else [], params.ball_gate)
         self.ball_whole.add(balls, [replace(truth.ball, visible=truth.ball.whole_in_image)]
                             if truth.ball is not None else [], params.ball_gate)
         crossings = percepts.crossings.crossings
         self.unknown_crossings += percepts.unknown_crossings
-        self.crossings.add([c.position_robot_mm for c in crossings], truth.crossings,
+        self.crossings.add(crossings, truth.crossings,
                            params.crossing_gate,
                            lambda d, t: crossings[d].kind == truth.crossings[t].kind)
         circle = percepts.circle.circle
-        self.circle.add([circle.position_robot_mm] if circle is not None else [],
+        self.circle.add([circle] if circle is not None else [],
                         [truth.circle], params.circle_gate)
         posts = percepts.goal_posts.posts
-        self.posts.add([p.position_robot_mm for p in posts], truth.posts, params.post_gate,
+        self.posts.add(posts, truth.posts, params.post_gate,
                        lambda d, t: (None if posts[d].side == "unknown"
                                      else posts[d].side == truth.posts[t].side))
         mark = percepts.penalty_mark.mark
-        self.penalty_marks.add([mark.position_robot_mm] if mark is not None else [],
+        self.penalty_marks.add([mark] if mark is not None else [],
                                truth.penalty_marks, params.mark_gate)
         robots = percepts.robots.robots
-        self.robots.add([r.position_robot_mm for r in robots], truth.robots, params.robot_gate,
+        self.robots.add(robots, truth.robots, params.robot_gate,
                         lambda d, t: robots[d].team == teams[t])
         for stage, ms in percepts.stage_ms.items():
             self.stage_ms.setdefault(stage, []).append(ms)

@@ -18,6 +18,7 @@ from robot_agent.vision.bench import (
     match_one_to_one,
     random_frame,
 )
+from robot_agent.representations import BallPercept
 from robot_agent.vision.ground_truth import SeenObject
 
 INTRINSICS = CameraIntrinsics.from_opening_angles(320, 240)
@@ -37,14 +38,19 @@ def test_matching_is_one_to_one_within_a_gate_growing_with_distance():
     assert match_one_to_one(np.zeros((0, 2)), truths, distances, gate) == []
 
 
+def _seen(x_mm, y_mm, sigma_mm=10.0):
+    return BallPercept(position_robot_mm=(x_mm, y_mm),
+                       covariance_robot_mm2=(sigma_mm ** 2, 0.0, sigma_mm ** 2))
+
+
 def test_tally_recall_precision_and_errors_by_band():
     gate = Gate(base_mm=100.0, fraction=0.1)
     tally = TypeTally()
     near = SeenObject((500.0, 0.0), 500.0, True)
     far = SeenObject((3500.0, 0.0), 3500.0, True)
     hidden = SeenObject((2500.0, 0.0), 2500.0, False)
-    tally.add([(520.0, 0.0)], [near, far, hidden], gate)  # near found, far missed
-    tally.add([(2510.0, 0.0), (0.0, 3000.0)], [near, far, hidden], gate)  # hidden + a false one
+    tally.add([_seen(520.0, 0.0)], [near, far, hidden], gate)  # near found, far missed
+    tally.add([_seen(2510.0, 0.0), _seen(0.0, 3000.0)], [near, far, hidden], gate)  # + a false one
     assert tally.visible == [2, 0, 0, 2, 0] and tally.found == [1, 0, 0, 0, 0]
     assert tally.recall_within(3000.0) == pytest.approx(0.5)
     assert tally.recall_within(5000.0) == pytest.approx(0.25)
@@ -53,6 +59,21 @@ def test_tally_recall_precision_and_errors_by_band():
     assert report["bands"][BAND_NAMES[0]]["error_mm_mean"] == pytest.approx(20.0)
     assert report["bands"][BAND_NAMES[3]]["recall"] == 0.0
     assert report["relative_error_mean"] == pytest.approx(20.0 / 500.0)
+    assert report["nees_mean"] == pytest.approx(4.0)  # 20 mm off at sigma 10 mm
+
+
+def test_covariance_consistency_of_gaussian_errors():
+    rng = np.random.default_rng(4)
+    tally = TypeTally()
+    cov = np.array([[400.0, 150.0], [150.0, 100.0]])
+    truth = SeenObject((1000.0, 0.0), 1000.0, True)
+    for error in rng.multivariate_normal((0.0, 0.0), cov, size=2000):
+        tally.add([BallPercept(position_robot_mm=(1000.0 + error[0], error[1]),
+                               covariance_robot_mm2=(400.0, 150.0, 100.0))],
+                  [truth], Gate(base_mm=200.0, fraction=0.0))
+    report = tally.report()
+    assert report["nees_mean"] == pytest.approx(2.0, abs=0.15)
+    assert report["nees_within_95"] == pytest.approx(0.95, abs=0.015)
 
 
 def test_tally_checks_attributes_of_matched_detections():
@@ -60,7 +81,7 @@ def test_tally_checks_attributes_of_matched_detections():
     tally = TypeTally()
     truths = [SeenObject((1000.0, 0.0), 1000.0, True), SeenObject((0.0, 1000.0), 1000.0, True)]
     kinds = ["L", "T"]
-    detected = [((1010.0, 0.0), "L"), ((0.0, 990.0), "X")]
+    detected = [(_seen(1010.0, 0.0), "L"), (_seen(0.0, 990.0), "X")]
     tally.add([d for d, _ in detected], truths, gate, lambda d, t: detected[d][1] == kinds[t])
     assert tally.report()["attribute_accuracy"] == pytest.approx(0.5)
 
