@@ -40,8 +40,14 @@ from robot_agent.hardware.camera.renderer import CameraImageParameters, CameraRe
 from robot_agent.hardware.camera.scene import CameraScene, RobotInScene, default_jersey_bgr
 from robot_agent.motion_engine.nao_model import JOINT_INDEX, JOINT_MAX, JOINT_MIN
 from robot_agent.vision.camera_matrix import camera_model_from_sensors
-from robot_agent.vision.ground_truth import FrameTruth, SeenObject, frame_truth
-from robot_agent.vision.percepts import VisionPercepts
+from robot_agent.vision.ground_truth import (
+    FrameTruth,
+    SeenObject,
+    field_line_distance_mm,
+    frame_truth,
+    robot_to_field,
+)
+from robot_agent.vision.percepts import FieldLinePercepts, VisionPercepts
 from robot_agent.vision.pipeline import ClassifierName, VisionPipeline
 
 BANDS_MM = ((0.0, 1000.0), (1000.0, 2000.0), (2000.0, 3000.0), (3000.0, 5000.0),
@@ -93,6 +99,7 @@ class VisionBenchParameters(Struct, frozen=True, forbid_unknown_fields=True):
     post_gate: Gate = Gate(base_mm=250.0, fraction=0.15)
     mark_gate: Gate = Gate(base_mm=200.0, fraction=0.15)
     robot_gate: Gate = Gate(base_mm=300.0, fraction=0.2)
+    line_gate: Gate = Gate(base_mm=100.0, fraction=0.05)  # ends and middle of a line segment
     circle_error_range_mm: float = 2000.0  # center_circle_error_mm_2m: centres this close
 
     def __post_init__(self) -> None:
@@ -273,6 +280,38 @@ class TypeTally:
 
 
 @dataclass
+class LineTally:
+    """Field line segments: how many lie on a real marking, and how far off, by band (of
+    the distance to the segment's middle)."""
+
+    detections: list[int] = field(default_factory=lambda: [0] * len(BANDS_MM))
+    on_marking: list[int] = field(default_factory=lambda: [0] * len(BANDS_MM))
+    offsets_mm: list[list[float]] = field(default_factory=lambda: [[] for _ in BANDS_MM])
+
+    def add(self, lines: FieldLinePercepts, scene: CameraScene, gate: Gate) -> None:
+        for line in lines.lines:
+            ends = np.array([line.start_robot_mm, line.end_robot_mm])
+            probes = np.vstack([ends, ends.mean(axis=0)])  # both ends and the middle
+            distance = float(np.hypot(*probes[2]))
+            offset = float(field_line_distance_mm(robot_to_field(scene, probes)).max())
+            band = _band(distance)
+            self.detections[band] += 1
+            if offset <= float(gate.radius_mm(distance)):
+                self.on_marking[band] += 1
+                self.offsets_mm[band].append(offset)
+
+    def report(self) -> dict:
+        total = sum(self.detections)
+        return {"detections": total,
+                "precision": sum(self.on_marking) / total if total else None,
+                "bands": {name: {"detections": self.detections[i],
+                                 "on_marking": self.on_marking[i],
+                                 "offset_mm_mean": (float(np.mean(self.offsets_mm[i]))
+                                                    if self.offsets_mm[i] else None)}
+                          for i, name in enumerate(BAND_NAMES)}}
+
+
+@dataclass
 class VisionTally:
     ball: TypeTally = field(default_factory=TypeTally)
     ball_whole: TypeTally = field(default_factory=TypeTally)  # visible: the whole disc in view
@@ -281,12 +320,13 @@ class VisionTally:
     posts: TypeTally = field(default_factory=TypeTally)
     penalty_marks: TypeTally = field(default_factory=TypeTally)
     robots: TypeTally = field(default_factory=TypeTally)
+    lines: LineTally = field(default_factory=LineTally)
     unknown_crossings: int = 0  # seen, but of a kind the line finder could not tell
     frame_cpu_ms: list[float] = field(default_factory=list)  # CPU time of the thread
     frame_wall_ms: list[float] = field(default_factory=list)
     stage_ms: dict[str, list[float]] = field(default_factory=dict)
 
-    def add(self, percepts: VisionPercepts, truth: FrameTruth, teams: Sequence[int],
+    def add(self, percepts: VisionPercepts, truth: FrameTruth, frame: BenchFrame,
             params: VisionBenchParameters) -> None:
         balls = percepts.balls.balls
         self.ball.add(balls, [truth.ball] if truth.ball is not None else [], params.ball_gate)
@@ -309,7 +349,8 @@ class VisionTally:
                                truth.penalty_marks, params.mark_gate)
         robots = percepts.robots.robots
         self.robots.add(robots, truth.robots, params.robot_gate,
-                        lambda d, t: robots[d].team == teams[t])
+                        lambda d, t: robots[d].team == frame.teams[t])
+        self.lines.add(percepts.lines, frame.scene, params.line_gate)
         for stage, ms in percepts.stage_ms.items():
             self.stage_ms.setdefault(stage, []).append(ms)
 
@@ -339,6 +380,7 @@ class VisionTally:
             "line_crossings_unknown_kind": self.unknown_crossings,
             "center_circle": self.circle.report(), "goal_posts": self.posts.report(),
             "penalty_marks": self.penalty_marks.report(), "robots": self.robots.report(),
+            "field_lines": self.lines.report(),
             "frame_cpu_ms": {"mean": float(cpu.mean()), "median": float(np.median(cpu)),
                              "p90": float(np.percentile(cpu, 90))},
             "frame_wall_ms": {"mean": float(wall.mean()), "median": float(np.median(wall)),
@@ -386,7 +428,7 @@ def bench_vision(frames: int = 1000, seed: int = 0, classifier: ClassifierName =
         tally.frame_cpu_ms.append((time.thread_time() - start_cpu) * 1000.0)
         tally.frame_wall_ms.append((time.perf_counter() - start_wall) * 1000.0)
         truth = frame_truth(scene, renderer.camera_model(scene, frame.camera))
-        tally.add(percepts, truth, frame.teams, params)
+        tally.add(percepts, truth, frame, params)
         if progress is not None:
             progress(index + 1, frames)
     return {"summary": tally.summary(params), "details": tally.details(),

@@ -150,6 +150,30 @@ def _to_robot(scene: CameraScene, points_field_mm: np.ndarray) -> np.ndarray:
     return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
 
 
+def robot_to_field(scene: CameraScene, points_robot_mm: np.ndarray) -> np.ndarray:
+    """(N, 2) robot-frame ground points of the scene's own robot in the field frame."""
+    c, s = math.cos(scene.theta_rad), math.sin(scene.theta_rad)
+    p = np.atleast_2d(np.asarray(points_robot_mm, float))
+    return np.column_stack([scene.x_mm + c * p[:, 0] - s * p[:, 1],
+                            scene.y_mm + s * p[:, 0] + c * p[:, 1]])
+
+
+def field_line_distance_mm(points_field_mm: np.ndarray, field: FieldDimensions = FIELD,
+                           ) -> np.ndarray:
+    """(N,) distance of ground points to the nearest centre line of a field marking
+    (the straight lines and the centre circle)."""
+    points = np.atleast_2d(np.asarray(points_field_mm, float))[:, :2]
+    segments = np.array(field.line_segments())  # (S, 2, 2)
+    start, direction = segments[:, 0], segments[:, 1] - segments[:, 0]
+    length2 = np.einsum("sk,sk->s", direction, direction)
+    t = np.clip(np.einsum("nsk,sk->ns", points[:, None, :] - start[None], direction) / length2,
+                0.0, 1.0)
+    nearest = start[None] + t[..., None] * direction[None]
+    straight = np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
+    circle = np.abs(np.hypot(points[:, 0], points[:, 1]) - field.centre_circle_diameter_mm / 2.0)
+    return np.minimum(straight, circle)
+
+
 def _in_view(camera: CameraModel, points_field_mm: np.ndarray, margin_px: float) -> np.ndarray:
     pixels, in_front = camera.project_field_to_pixel(points_field_mm)
     k = camera.intrinsics

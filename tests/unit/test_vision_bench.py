@@ -8,10 +8,12 @@ import pytest
 
 from match_runtime.cli import main
 from robot_agent.hardware.camera.camera_model import CameraIntrinsics
+from robot_agent.hardware.camera.scene import CameraScene
 from robot_agent.vision.bench import (
     BAND_NAMES,
     SUMMARY_KEYS,
     Gate,
+    LineTally,
     TypeTally,
     VisionBenchParameters,
     bench_vision,
@@ -20,6 +22,7 @@ from robot_agent.vision.bench import (
 )
 from robot_agent.representations import BallPercept
 from robot_agent.vision.ground_truth import SeenObject
+from robot_agent.vision.percepts import FieldLinePercepts, FieldLineSegment
 
 INTRINSICS = CameraIntrinsics.from_opening_angles(320, 240)
 
@@ -124,3 +127,16 @@ def test_cli_writes_every_key_with_its_variants(tmp_path):
             assert key + suffix in result
     assert result["details"]["dark"]["classifier"] == "tableless"
     assert result["frames"] == 2
+
+
+def test_line_segments_on_markings_count_as_true():
+    # The robot stands on the halfway line at (0, -1500) facing +y (along it).
+    scene = CameraScene(0.0, -1500.0, math.pi / 2)
+    on = FieldLineSegment(start_robot_mm=(300.0, 20.0), end_robot_mm=(1500.0, -20.0))
+    beside = FieldLineSegment(start_robot_mm=(300.0, 400.0), end_robot_mm=(1500.0, 400.0))
+    tally = LineTally()
+    tally.add(FieldLinePercepts(lines=(on, beside)), scene, Gate(base_mm=100.0, fraction=0.05))
+    report = tally.report()
+    assert report["detections"] == 2 and report["precision"] == pytest.approx(0.5)
+    assert report["bands"]["0-1m"]["on_marking"] == 1
+    assert report["bands"]["0-1m"]["offset_mm_mean"] == pytest.approx(20.0)

@@ -8,7 +8,12 @@ import pytest
 from match_runtime.field import FIELD
 from robot_agent.hardware.camera.renderer import CameraRenderer
 from robot_agent.hardware.camera.scene import CameraScene, RobotInScene
-from robot_agent.vision.ground_truth import frame_truth, occluded
+from robot_agent.vision.ground_truth import (
+    field_line_distance_mm,
+    frame_truth,
+    occluded,
+    robot_to_field,
+)
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +126,14 @@ def test_ball_at_the_image_border_is_visible_but_not_whole(renderer):
             break
     edge = frame_truth(turned, camera).ball
     assert edge.visible and not edge.whole_in_image
+
+
+def test_distance_to_the_field_markings_and_back_to_the_field_frame():
+    points = np.array([[0.0, 0.0],  # centre mark: on the halfway line
+                       [300.0, 2000.0],  # 300 mm beside the halfway line
+                       [1000.0, 0.0],  # 250 mm outside the circle, 1000 from the halfway line
+                       [4500.0, -3100.0],  # beyond the corner
+                       [-3000.0, -1000.0]])  # in the open (penalty area front at -2850)
+    assert field_line_distance_mm(points) == pytest.approx([0.0, 300.0, 250.0, 100.0, 150.0])
+    scene = CameraScene(1000.0, -500.0, math.pi / 2)
+    assert robot_to_field(scene, np.array([[200.0, 100.0]]))[0] == pytest.approx([900.0, -300.0])
