@@ -80,8 +80,8 @@ def test_debug_layer_only_when_requested(renderer):
     assert np.array_equal(image, renderer.render(scene, "top"))  # the input is untouched
 
 
-def test_circle_crossings_lines_and_posts_reach_the_percepts(renderer):
-    # 2 m before the centre circle, looking at it and the far goal.
+def test_circle_crossings_and_lines_reach_the_percepts(renderer):
+    # 2 m before the centre circle, looking at it.
     image, model = _frame(renderer, CameraScene(-2000.0, 0.0, 0.0, head_pitch_rad=0.25))
     percepts = VisionPipeline().process(image, model)
     circle = percepts.circle.circle
@@ -92,9 +92,19 @@ def test_circle_crossings_lines_and_posts_reach_the_percepts(renderer):
     assert [kind for _, kind in crossings] == ["X", "X"]
     assert crossings[0][0] == pytest.approx(-750.0, abs=100.0)
     assert percepts.lines.lines  # the halfway line
-    sides = sorted(p.side for p in percepts.goal_posts.posts)
-    assert sides == ["left", "right"]
-    assert {"lines", "goal_posts"} <= set(percepts.stage_ms)
+    assert "lines" in percepts.stage_ms
+
+
+def test_goal_posts_reach_the_percepts_with_their_sides(renderer):
+    # 3 m before the goal at +x, looking at it: posts at (3000, +-800) in the robot frame.
+    image, model = _frame(renderer, CameraScene(1500.0, 0.0, 0.0))
+    percepts = VisionPipeline().process(image, model)
+    posts = sorted(percepts.goal_posts.posts, key=lambda p: p.position_robot_mm[1])
+    assert [p.side for p in posts] == ["right", "left"]
+    for post, y in zip(posts, (-800.0, 800.0)):
+        x_mm, y_mm = post.position_robot_mm
+        assert np.hypot(x_mm - 3000.0, y_mm - y) < 0.05 * 3100.0  # the 5 % of distance
+    assert "goal_posts" in percepts.stage_ms
 
 
 def test_robots_reach_the_percepts_with_their_team(renderer):
