@@ -16,7 +16,7 @@ synthesized (see ``robot_agent.stack``).
 * ``kick``: the robot stops, then kicks once towards ``KickRequest.direction_robot_rad``
   from the ball of ``BallModel`` (re-armed when the kind changes); ``WalkOutput.kick`` is
   set on the tick the foot reaches the ball, with the requested ball speed (the kinematic
-  world applies it there). The strike speed of the foot is the requested ball speed
+  world applies it there), also when the request has changed since the kick started. The strike speed of the foot is the requested ball speed
   divided by ``ball_speed_per_foot_speed``;
 * ``FallDownState.fallen`` (the hardware's flag) stops all motion until it clears; the
   sensor variant with an IMU detects falls itself and stands up (its class doc);
@@ -127,6 +127,7 @@ class DortmundWalkProvider(Module):
         self.selector = build_selector(params)
         self._request: MotionRequest | None = None
         self._command = MotionCommand()
+        self._kick_speed_mmps = 0.0  # of the last kick request: the kick plays to its end
 
     def provide(self, inputs: Inputs) -> tuple[WalkOutput, Odometry, MotionEngineState]:
         request = inputs[MotionRequest]
@@ -166,6 +167,7 @@ class DortmundWalkProvider(Module):
             t = request.target_robot
             return MotionCommand("walk_to", target=(t.x_mm / MM, t.y_mm / MM, t.theta_rad))
         if request.kind == "kick" and request.kick is not None:
+            self._kick_speed_mmps = request.kick.speed_mmps
             strike = max(request.kick.speed_mmps, 0.0) / MM / self.params.ball_speed_per_foot_speed
             return MotionCommand("kick", kick_direction=request.kick.direction_robot_rad,
                                  kick_speed=strike if strike > 0.0 else None)
@@ -176,9 +178,8 @@ class DortmundWalkProvider(Module):
         dx, dy, dtheta = frame.torso_delta
         vx, vy, vr = frame.speed
         kick = None
-        if frame.kick is not None and self._request is not None \
-                and self._request.kick is not None:
-            kick = KickRequest(frame.kick.direction, self._request.kick.speed_mmps)
+        if frame.kick is not None:
+            kick = KickRequest(frame.kick.direction, self._kick_speed_mmps)
         walk = WalkOutput(torso_delta_robot=Pose2D(dx * MM, dy * MM, dtheta),
                           speed_robot=Speed2D(vx * MM, vy * MM, vr), kick=kick,
                           standing=frame.standing)

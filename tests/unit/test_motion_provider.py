@@ -108,6 +108,19 @@ def test_a_kick_request_stops_then_kicks_once_towards_the_direction():
     assert moved_after < 1e-6
 
 
+def test_a_started_kick_strikes_even_when_the_request_changes():
+    module = DortmundWalkProvider.create(CONTEXT)
+    kick = MotionRequest(kind="kick", kick=KickRequest(0.0, 2000.0))
+    ticks = 0
+    while _tick(module, kick, ball=(150.0, 50.0))[2].motion != "kick":
+        ticks += 1
+        assert ticks < 300
+    stand = MotionRequest()
+    strikes = [w.kick for w, _, _ in (_tick(module, stand, ball=(150.0, 50.0)) for _ in range(300))
+               if w.kick is not None]
+    assert len(strikes) == 1 and strikes[0].speed_mmps == 2000.0
+
+
 def test_the_hardware_fall_flag_stops_the_body():
     module = DortmundWalkProvider.create(CONTEXT)
     request = MotionRequest(kind="walk_speed", speed_robot=Speed2D(200.0, 0.0, 0.0))

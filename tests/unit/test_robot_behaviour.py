@@ -152,6 +152,8 @@ def test_after_the_engine_kicked_the_request_leaves_the_kick_once_to_re_arm_it()
     assert _decide(behaviour, kick_pose, ball)[0].kind == "kick"
     kicking = MotionEngineState(motion="kick")
     assert _decide(behaviour, kick_pose, ball, engine=kicking)[0].kind == "kick"
+    rolling = (ball[0] + 400.0, ball[1])  # struck: the request stays until the kick ends
+    assert _decide(behaviour, kick_pose, rolling, engine=kicking)[0].kind == "kick"
     request, _ = _decide(behaviour, kick_pose, ball)  # walking again, the ball still there
     assert request.kind == "walk_to" and behaviour.decision == "kicked"
     assert _decide(behaviour, kick_pose, ball)[0].kind == "kick"  # the next kick

@@ -223,7 +223,8 @@ class BehaviourControl(Module):
         scale = p.keep_kicking_factor if self.kicking else 1.0
         predicted = self._after_preview(pose)
         error = pose_to_local(kick_pose, predicted)
-        self.kicking = (abs(error.x_mm) <= p.kick_tolerance_x_mm * scale
+        self.kicking = (self._kick_seen  # the engine kicks: keep the request to its end
+                        or abs(error.x_mm) <= p.kick_tolerance_x_mm * scale
                         and abs(error.y_mm) <= p.kick_tolerance_y_mm * scale
                         and abs(error.theta_rad) <= p.kick_tolerance_rad * scale)
         if not self.kicking:
