@@ -114,6 +114,9 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
     zmp_foot_margin: float  # m, ZMP control points stay this far inside the foot outline
     walk_to_tolerance_xy: float  # m, walk target reached
     walk_to_tolerance_r: float  # rad
+    heading_control_gain: float  # 1/s, turn rate added per rad of heading behind the plan
+    # (measured by the gyro's yaw rate while walking at a speed; 0: off)
+    heading_control_max: float  # rad/s, largest turn rate the heading control adds
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -166,6 +169,8 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
                "1 from the 6th point on (the foot reaches its x/y target before the single "
                "support ends)")
         _check(0.0 <= self.zmp_foot_margin <= 0.03, "zmpFootMargin", "in [0, 0.03] m")
+        _check(0.0 <= self.heading_control_gain <= 2.0, "headingControlGain", "in [0, 2] 1/s")
+        _check(0.0 <= self.heading_control_max <= 0.5, "headingControlMax", "in [0, 0.5] rad/s")
         for key in ("polygon_left", "polygon_right"):
             _check(all(abs(v) <= 0.03 for v in getattr(self, key)), _camel(key),
                    "within 0.03 m")

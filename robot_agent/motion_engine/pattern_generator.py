@@ -26,6 +26,10 @@ to ``maxSpeedXForwardOmni`` while also walking sideways or turning), moving aver
 and per axis at most ``maxAcc*`` acceleration, for at most ``accDelay*`` frames (then the
 request applies directly). Each step is planned with the speed of the tick it is planned.
 
+Heading control (speed requests): the engine's ``heading_correction`` (rad/s, from the
+gyro) is added to each planned step's turn, not to the request: so the forward limit
+stays the straight-walk one, and the step's reported speed is the requested one.
+
 Walk targets: each step heads for the target from R_j, as fast as the limits allow and
 braking so that the last step lands on it (v <= sqrt(2 a d), v <= d / step time).
 
@@ -169,6 +173,7 @@ class PatternGenerator:
         w = params.foot_y_distance
         self.feet: list[Pose] = [(0.0, w / 2.0, 0.0), (0.0, -w / 2.0, 0.0)]
         self.request = WalkRequest()
+        self.heading_correction = 0.0  # rad/s added to the turn of speed-request steps
         self.walking = False  # steps planned beyond the standing samples
         self.stopping = False  # the closing step is planned; the final double support is not
         self.steps = 0  # steps planned so far
@@ -355,7 +360,8 @@ class PatternGenerator:
             if (all(abs(c) <= _EPS_SPEED for c in v)
                     and all(abs(c) <= _EPS_SPEED for c in wanted)):
                 return None
-            return poses.arc(v, half), v
+            turn = v[2] + self.heading_correction
+            return poses.arc((v[0], v[1], turn), half), v
         if r.kind == "target" and r.target is not None:
             # Reached when the robot would stand on the target after closing now (the
             # feet can lag R: they turn only outwards and keep their distance).

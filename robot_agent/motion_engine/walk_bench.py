@@ -48,6 +48,7 @@ TICK_S = 0.01
 SUBSTEP_S = 0.002
 SETTLE_S = 0.5  # standing before the first request
 MEASURE_FROM_S = 3.0  # speeds are measured from this long after the request (start-up)
+GAIT_CYCLE_S = 0.4  # stepDuration of walking.json: speeds over whole cycles
 SPEED_TOLERANCE = 0.1  # measured within 10 % of the request
 FORWARD_FROM_MPS = 0.30
 FORWARD_STEP_MPS = 0.02
@@ -80,20 +81,32 @@ class Trial:
     standing: list[bool] = field(default_factory=list)
     steps_planned_at_stop: int | None = None
 
-    def robot_frame_speed(self, start_s: float, end_s: float | None = None
-                          ) -> tuple[float, float, float]:
-        """Mean (vx, vy, vr) in the robot frame between ``start_s`` and ``end_s``: each
-        tick's displacement turned into the heading of its start."""
-        rows = np.array([r for r in self.track
-                         if r[0] >= start_s and (end_s is None or r[0] <= end_s)])
+    def robot_frame_speed(self, start_s: float, end_s: float | None = None,
+                          period_s: float = 0.0) -> tuple[float, float, float]:
+        """The constant (vx, vy, vr) in the robot frame that moves the robot from its
+        pose at ``start_s`` to its pose at the end (``end_s``, shortened to a whole number
+        of ``period_s``: a gait cycle, so that the sway cancels): the arc between the two
+        poses, inverted."""
+        rows = [r for r in self.track if r[0] >= start_s and (end_s is None or r[0] <= end_s)]
         if len(rows) < 2:
             return (0.0, 0.0, 0.0)
-        d = np.diff(rows, axis=0)
-        c, s = np.cos(rows[:-1, 3]), np.sin(rows[:-1, 3])
-        vx = float(np.sum(c * d[:, 1] + s * d[:, 2]))
-        vy = float(np.sum(-s * d[:, 1] + c * d[:, 2]))
-        span = rows[-1, 0] - rows[0, 0]
-        return (vx / span, vy / span, float(rows[-1, 3] - rows[0, 3]) / span)
+        if period_s > 0.0:
+            cycles = math.floor((rows[-1][0] - rows[0][0]) / period_s + 1e-9)
+            if cycles >= 1:
+                stop = rows[0][0] + cycles * period_s
+                rows = [r for r in rows if r[0] <= stop + 1e-9]
+        (t0, x0, y0, h0), (t1, x1, y1, h1) = rows[0], rows[-1]
+        span = t1 - t0
+        c, s = math.cos(h0), math.sin(h0)
+        dx, dy = c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0)
+        turn = h1 - h0
+        # displacement = M (vx, vy) span, M = [[sin a, cos a - 1], [1 - cos a, sin a]] / a
+        if abs(turn) < 1e-9:
+            return (dx / span, dy / span, 0.0)
+        a = turn
+        m = np.array([[math.sin(a), math.cos(a) - 1.0], [1.0 - math.cos(a), math.sin(a)]]) / a
+        vx, vy = np.linalg.solve(m, np.array([dx, dy])) / span
+        return (float(vx), float(vy), turn / span)
 
 
 def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,
@@ -169,7 +182,7 @@ def fastest_forward(seconds: float, seed: int, overrides: dict[str, Any]
     while request <= FORWARD_UP_TO_MPS + 1e-9:
         trial = run_trial((request, 0.0, 0.0), seconds,
                           {**overrides, "maxSpeedXForward": max(request, 0.35)}, seed)
-        vx, vy, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+        vx, vy, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
         ok = trial.fell_s is None and _within(vx, request)
         tried[round(request, 3)] = {"fell_s": trial.fell_s, "vx": vx, "vy": vy, "vr": vr}
         _log(f"forward {request:.2f} m/s: fell {trial.fell_s} vx {vx:.3f} vy {vy:.3f} "
@@ -219,24 +232,24 @@ def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | boo
     result["max_stable_forward_mps"] = measured
 
     trial = run_trial((0.3, 0.0, 0.0), walk_s, feedback, seed)
-    vx, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    vx, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["walk_0_3_fell"] = trial.fell_s is not None
     result["walk_0_3_mps"] = vx
     result["walk_0_3_heading_drift_degps"] = math.degrees(vr)
     _log(f"0.3 m/s for {walk_s} s: fell {trial.fell_s} vx {vx:.3f} drift {math.degrees(vr):.2f} deg/s")
 
     trial = run_trial((0.0, SIDEWAYS_MPS, 0.0), short_s, feedback, seed)
-    _, vy, _ = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    _, vy, _ = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["sideways_mps"] = vy if trial.fell_s is None else 0.0
     _log(f"sideways: fell {trial.fell_s} vy {vy:.3f}")
 
     trial = run_trial((0.0, 0.0, TURN_RADPS), short_s, feedback, seed)
-    _, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    _, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["turn_degps"] = math.degrees(vr) if trial.fell_s is None else 0.0
     _log(f"turn: fell {trial.fell_s} vr {math.degrees(vr):.1f} deg/s")
 
     trial = run_trial(OMNI_SPEED, short_s, feedback, seed)
-    omni = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S)
+    omni = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["omni_vx_mps"], result["omni_vy_mps"], result["omni_vr_radps"] = omni
     result["omni_ok"] = trial.fell_s is None and all(
         _within(m, r) for m, r in zip(omni, OMNI_SPEED))

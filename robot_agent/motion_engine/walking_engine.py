@@ -22,7 +22,9 @@ Pipeline of a tick (report 2.1, figure 2.1):
    output filter (``outFilterOrder``), stiffness (``legJointHardness``);
 6. the planned body motion: the CoM's ground point and the body yaw, as a displacement in
    the robot frame over this tick (``torso_delta``, what drives the kinematic world body),
-   its integral (odometry), and the after-preview pose relative to the robot now.
+   its integral (odometry), and the after-preview pose relative to the robot now;
+7. heading control (speed requests, ``headingControlGain``): the gyro's yaw rate minus
+   the planned turn, integrated, corrects the turn of the steps planned from now on.
 
 Units: SI inside (m, rad, s); robot frame x forward, y left.
 """
@@ -71,7 +73,7 @@ class WalkSensors:
     gyro: (roll rate, tilt rate) rad/s; body_angles: (roll, tilt) rad;
     joint_angles: 26 measured angles (nao_model.JOINT_NAMES order);
     fsr_left / fsr_right: 4 forces (kg-force) at nao_model.FSR_LEFT / FSR_RIGHT;
-    acceleration: (x, y, z) m/s^2 in the torso frame.
+    acceleration: (x, y, z) m/s^2 in the torso frame; yaw_rate: the gyro's z rate.
     """
 
     gyro: tuple[float, float] | None = None
@@ -80,6 +82,7 @@ class WalkSensors:
     fsr_left: tuple[float, float, float, float] | None = None
     fsr_right: tuple[float, float, float, float] | None = None
     acceleration: tuple[float, float, float] | None = None
+    yaw_rate: float | None = None  # gyro z, rad/s (heading control)
 
 
 NO_SENSORS = WalkSensors()
@@ -162,6 +165,7 @@ def walk_sensors(joint_angles=None, joint_names=None, accelerometer=None, gyro=N
     acc = tuple(float(v) for v in accelerometer) if accelerometer is not None else None
     return WalkSensors(
         gyro=(float(gyro[0]), float(gyro[1])) if gyro is not None else None,
+        yaw_rate=float(gyro[2]) if gyro is not None and len(gyro) > 2 else None,
         body_angles=body_angles,
         joint_angles=joints,
         fsr_left=tuple(fsr_left) if fsr_left is not None and len(fsr_left) == 4 else None,  # type: ignore[arg-type]
@@ -230,6 +234,7 @@ class WalkingEngine:
         self._pose = self._robot_pose((rest[0], rest[1]), rest[2])
         self._last_frame: WalkFrame | None = None
         self._request = WalkRequest()
+        self._heading_error = 0.0
 
     def _stand_posture(self) -> np.ndarray:
         """Joint angles standing on the rest feet with the CoM at zh (fixed point of the
@@ -297,6 +302,7 @@ class WalkingEngine:
             self._rebase()
         sample = self.pattern.tick()
         walking = sample.phase != STAND or not self.pattern.is_standing()
+        self._heading_control(sample, sensors.yaw_rate, walking)
         fade_step = 1.0 / max(p.zmp_smooth_phase, 1)
         self._fade = min(1.0, self._fade + fade_step) if walking else max(0.0,
                                                                            self._fade - fade_step)
@@ -341,6 +347,23 @@ class WalkingEngine:
         c, s = math.cos(transform[2]), math.sin(transform[2])
         self.controller.transform(np.array([[c, -s], [s, c]]), np.array(transform[:2]))
         self._pose = poses.compose(transform, self._pose)
+
+    def _heading_control(self, sample: PlanSample, yaw_rate: float | None,
+                         walking: bool) -> None:
+        """Heading control while walking at a speed: the gyro's yaw rate against the
+        step's planned turn, integrated, turned into a correction of the steps still to be
+        planned (so it acts a preview later). Feet slip in yaw, so without it a straight
+        walk drifts and a turn falls short of the request."""
+        p = self.params
+        if (yaw_rate is None or p.heading_control_gain == 0.0 or not walking
+                or self._request.kind != "speed"):
+            self._heading_error = 0.0
+            self.pattern.heading_correction = 0.0
+            return
+        self._heading_error += (yaw_rate - sample.speed[2]) * self.dt
+        limit = p.heading_control_max
+        correction = -p.heading_control_gain * self._heading_error
+        self.pattern.heading_correction = min(max(correction, -limit), limit)
 
     def _feet(self, sample: PlanSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Left and right soles (x, y, z, yaw, toes-up pitch) for this tick."""

@@ -10,18 +10,21 @@ import pytest
 from robot_agent.motion_engine import walk_bench as wb
 
 
-def _circle_track(v_mps: float, vr_radps: float, seconds: float):
-    """A robot driving a circle at (v, 0, vr): positions from the exact arc."""
-    track = []
-    for k in range(round(seconds / 0.01) + 1):
-        t = k * 0.01
-        heading = vr_radps * t
-        if vr_radps == 0.0:
-            x, y = v_mps * t, 0.0
-        else:
-            radius = v_mps / vr_radps
-            x, y = radius * math.sin(heading), radius * (1.0 - math.cos(heading))
-        track.append((t, x, y, heading))
+def _circle_track(v_mps: float, vr_radps: float, seconds: float, vy_mps: float = 0.0,
+                  sway_m: float = 0.0):
+    """A robot driving a circle at (v, vy, vr), integrated in 1 ms steps, plus a sideways
+    sway of 0.4 s period."""
+    track, x, y, heading = [], 0.0, 0.0, 0.0
+    for k in range(round(seconds / 0.001) + 1):
+        if k % 10 == 0:
+            t = k * 0.001
+            sway = sway_m * math.sin(2.0 * math.pi * t / 0.4)
+            track.append((t, x - math.sin(heading) * sway, y + math.cos(heading) * sway,
+                          heading))
+        mid = heading + vr_radps * 0.0005
+        x += (math.cos(mid) * v_mps - math.sin(mid) * vy_mps) * 0.001
+        y += (math.sin(mid) * v_mps + math.cos(mid) * vy_mps) * 0.001
+        heading += vr_radps * 0.001
     return track
 
 
@@ -40,7 +43,16 @@ def test_robot_frame_speed_while_turning_stays_forward():
     vx, vy, vr = trial.robot_frame_speed(2.0, 8.0)
     assert vx == pytest.approx(0.1, rel=1e-3)
     assert abs(vy) < 0.1 * 0.01
-    assert vr == pytest.approx(1.0, rel=1e-9)
+    assert vr == pytest.approx(1.0, rel=1e-6)
+
+
+def test_robot_frame_speed_of_an_omni_walk_over_whole_gait_cycles():
+    trial = wb.Trial(track=_circle_track(0.1, 0.5, 10.0, vy_mps=0.05, sway_m=0.02))
+    vx, vy, vr = trial.robot_frame_speed(1.0, period_s=0.4)
+    assert (vx, vy, vr) == pytest.approx((0.1, 0.05, 0.5), rel=2e-3)
+    # Over a span that is not whole cycles the sway would show.
+    skewed = trial.robot_frame_speed(1.0, 1.1 + 0.4 * 5)
+    assert abs(skewed[1] - 0.05) > 0.002
 
 
 def test_within_is_relative_to_the_request():

@@ -319,6 +319,36 @@ def test_a_constant_zmp_error_moves_the_planned_com_smoothly():
     assert abs(ys[-1]) < 0.001  # and went back
 
 
+def _heading_run(yaw_rate, seconds: float = 4.0, **changes):
+    """Walk straight at 0.2 m/s with the gyro reporting ``yaw_rate``; the planned turn
+    of the steps (rad/s of the planned body yaw over the last second)."""
+    engine = _engine(**changes)
+    frames = _walk(engine, (0.2, 0.0, 0.0), seconds, WalkSensors(yaw_rate=yaw_rate))
+    yaw = sum(f.torso_delta[2] for f in frames[-100:])
+    return engine, yaw / 1.0
+
+
+def test_heading_control_turns_against_a_measured_drift():
+    # The gyro says the robot turns left at 0.05 rad/s: the steps turn right.
+    engine, turn = _heading_run(0.05)
+    assert engine.pattern.heading_correction < 0.0
+    assert turn < -0.02
+    # Without the gyro, or with the gain at 0, the steps do not turn.
+    _, turn = _heading_run(None)
+    assert turn == pytest.approx(0.0, abs=1e-9)
+    _, turn = _heading_run(0.05, heading_control_gain=0.0)
+    assert turn == pytest.approx(0.0, abs=1e-9)
+
+
+def test_heading_control_is_bounded_and_reset_when_standing():
+    engine, turn = _heading_run(-0.5, seconds=8.0)
+    assert engine.pattern.heading_correction == pytest.approx(PARAMS.heading_control_max)
+    assert turn == pytest.approx(PARAMS.heading_control_max, rel=0.05)
+    _stop(engine)
+    engine.tick(WalkSensors(yaw_rate=-0.5))
+    assert engine.pattern.heading_correction == 0.0
+
+
 def test_walking_again_after_a_stop_continues_the_odometry():
     engine = _engine()
     first = _walk(engine, (0.2, 0.0, 0.5), 3.0) + _stop(engine)

@@ -188,3 +188,22 @@ def test_the_default_file_has_the_published_constants():
     p = mp.load_controller()
     assert (p.zh, p.dt, p.r, p.qx, p.qe) == (0.268, 0.01, 1e-10, 0.8, 0.4)
     assert 50 <= p.n <= 100 and p.ql == (1.0, 1.0, 100.0) and p.ro == (1e17, 1e4)
+
+
+def test_a_delayed_measurement_is_carried_forward_and_not_counted_twice():
+    """The innovation against the estimate of ``delay`` frames ago corrects the frames
+    since: the current estimate moves by A0^delay L e (not by L e, as if it were new)."""
+    delay = 3
+    a, b = ZmpIpController(PARAMS), ZmpIpController(PARAMS)
+    ref = np.zeros((N, 2))
+    for _ in range(delay + 2):
+        a.step(ref)
+        b.step(ref)
+    past = a._past(delay).copy()
+    offset = np.array([0.01, 0.0])
+    measurement = np.array([past[0] + offset, [np.nan, np.nan]])
+    a.step(ref, measurement, 1.0, com_delay=delay)
+    b.step(ref)
+    l_e = np.outer(a.gains.l[:, 0], offset)
+    expected = np.linalg.matrix_power(a.gains.a0, delay) @ l_e
+    assert a.state - b.state == pytest.approx(expected, abs=1e-12)
