@@ -86,6 +86,7 @@ class GoalPostDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True
 
 _WIDTH_PROBE_SAMPLES = 41  # pixels read across the bar per width probe
 _VERTICAL_SAMPLES = 24  # pixels read along the post above the foot
+_BOTTOM_PROBES = 12  # width probes looking for the bar's bottom above the scanned foot
 
 
 class GoalPostDetector:
@@ -120,8 +121,8 @@ class GoalPostDetector:
 
     # ----------------------------------------------------------------- candidates
     def candidates(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray) -> np.ndarray:
-        """Pixels (K, 2) on possible posts, one per column neighbourhood: the middle of
-        white runs on horizontal lines first, then the second sample of white-starting
+        """Pixels (K, 2) on possible posts, one per column neighbourhood: the middle and
+        both ends of white runs on horizontal lines first, then the second sample of white-starting
         runs on radial lines that rise from the field at least a third of a post's height
         (or out of the image)."""
         p = self.params
@@ -132,8 +133,12 @@ class GoalPostDetector:
             w = np.concatenate([[False], white[a:b], [False]]).astype(np.int8)
             edges = np.flatnonzero(np.diff(w))
             starts, ends = edges[0::2] + a, edges[1::2] + a - 1
-            middle = ((starts + ends) // 2)[ends - starts + 1 >= p.min_run_px]
-            points.append(np.column_stack([grid.u_px[middle], grid.v_px[middle]]))
+            long = ends - starts + 1 >= p.min_run_px
+            starts, ends = starts[long], ends[long]
+            inset = np.minimum(2, (ends - starts) // 2)
+            # The middle, and both ends: a net may join both posts' runs into one.
+            for chosen in ((starts + ends) // 2, starts + inset, ends - inset):
+                points.append(np.column_stack([grid.u_px[chosen], grid.v_px[chosen]]))
         runs = nonfield_runs(grid, classes)
         rising = runs.field_before & white[runs.first] & (runs.last > runs.first)
         first, last = runs.first[rising], runs.last[rising]
@@ -182,47 +187,47 @@ class GoalPostDetector:
     def _check_bars(self, image_bgr: np.ndarray, pixels: PixelClassifier, camera: CameraModel,
                     feet: np.ndarray, seen_px: np.ndarray,
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Width just above the foot and whiteness up to the post's height. Returns the feet centred on the bar, the measured widths (px) and whether
-        each is a post."""
+        """The bar's bottom, its width, straightness and whiteness up to the post's height.
+
+        The scan down may have run on along the goal line under the post, so the bottom
+        is the lowest of a few width probes above the scanned foot where the white is as
+        wide as a post (the line is much wider). Returns the feet (bottom middle of the
+        bar), the measured widths (px) and whether each is a post."""
         p = self.params
-        ground, valid = camera.back_project_pixel_to_ground(feet)
-        distance = np.linalg.norm(ground - camera.position_field_mm, axis=1)
-        valid &= np.hypot(ground[:, 0], ground[:, 1]) <= p.max_distance_mm
-        expected = mean_focal_px(camera) * p.post_diameter_mm / np.where(valid, distance, 1e9)
-        down = down_directions_px(camera, feet)
+        expected, height, down, valid = self._expected(camera, feet)
         across = np.column_stack([-down[:, 1], down[:, 0]])
-        top, _ = camera.project_field_to_pixel(
-            np.column_stack([np.nan_to_num(ground[:, :2]), np.full(len(feet), p.post_height_mm)]))
-        height = np.hypot(*(np.nan_to_num(top) - feet).T)  # post's image height (px)
-        # Width probes at 5 % and 25 % of the height above the foot (at least 1.5 and 4 px,
-        # within the part seen): a robot's foot is wider than its leg, a post is straight.
-        room = np.maximum(seen_px, 2.0)[:, None]
-        lifts = np.minimum(np.column_stack([np.maximum(0.05 * height, 1.5),
-                                            np.maximum(0.25 * height, 4.0)]), room)
-        half = 1.6 * expected + 3.0
-        offsets = np.linspace(-1.0, 1.0, _WIDTH_PROBE_SAMPLES)  # (W,)
-        probe_centres = feet[:, None, :] - lifts[..., None] * down[:, None, :]  # (K, 2, 2)
-        probes = (probe_centres[:, :, None, :] + (half[:, None, None] * offsets)[..., None]
-                  * across[:, None, None, :])  # (K, 2, W, 2)
-        colours, inside = read_pixels(image_bgr, probes)
-        probe_classes = pixels.classify(colours)
-        white = (probe_classes == WHITE) & inside
-        middle = _WIDTH_PROBE_SAMPLES // 2
-        left, right = _run_around(white, middle)  # (K, 2) sample offsets of the run's ends
-        # A jersey beside the bar: a robot's arm or leg, not a post.
-        jersey = inside & (probe_classes != FIELD) & (
-            (probe_classes == BLACK) | (pixels.saturation_ratio(colours) >= p.jersey_saturation))
-        spacing = 2.0 * half / (_WIDTH_PROBE_SAMPLES - 1)
-        widths = (right - left + 1) * spacing[:, None]  # (K, 2)
-        touches = (left == 0) | (right == _WIDTH_PROBE_SAMPLES - 1) | ~white[..., middle]
-        width = widths.mean(axis=1)
+        room = np.maximum(seen_px, 2.0)
+        reach = np.maximum(np.minimum(0.12 * height, room), 1.0)
+        search = 0.5 + (reach - 0.5)[:, None] * np.linspace(0.0, 1.0, _BOTTOM_PROBES)  # (K, L)
+        widths, shifts, clean, _ = self._widths(image_bgr, pixels, feet, down, across, search,
+                                                expected)
         low, high = p.width_ratio_range
-        ok = (valid & ~touches.any(axis=1) & (width >= low * expected)
-              & (width <= high * expected) & (width >= p.min_width_px)
-              & (np.abs(widths[:, 0] - widths[:, 1]) <= p.max_width_change * width + 1.5)
-              & ~jersey.any(axis=(1, 2)))
-        shift = 0.5 * (left[:, 0] + right[:, 0]) - middle
-        feet = feet + (shift * spacing)[:, None] * across
+        fits = clean & (widths >= low * expected[:, None]) & (widths <= high * expected[:, None])
+        # The bar's own width: the median of the fitting probes; the lowest probe that
+        # agrees with it is the bottom (below it the line under the post widens the white).
+        rows = np.arange(len(feet))
+        ordered = np.sort(np.where(fits, widths, np.inf), axis=1)
+        count = fits.sum(axis=1)
+        reference = np.where(count > 0, ordered[rows, np.maximum(count - 1, 0) // 2], 0.0)
+        fits &= np.abs(widths - reference[:, None]) <= p.max_width_change * reference[:, None] + 1.0
+        bottom = fits.argmax(axis=1)
+        # The bottom lies between the first probe that fits and the one below it (the
+        # lowest two probes may straddle the blurred bottom edge: no correction then).
+        below = search[rows, np.maximum(bottom - 1, 0)]
+        lift = np.where(bottom > 1, 0.5 * (below + search[rows, bottom]), 0.0)
+        feet = feet - lift[:, None] * down + shifts[rows, bottom][:, None] * across
+        ok = valid & fits.any(axis=1)
+        expected, height, down, valid = self._expected(camera, feet)
+        upper_lift = np.minimum(np.maximum(0.25 * height, 4.0),
+                                np.maximum(room - lift, 1.0))
+        upper_widths, _, upper_clean, upper_jersey = self._widths(
+            image_bgr, pixels, feet, down, across, upper_lift[:, None], expected)
+        width = widths[rows, bottom]
+        # Straight: as wide higher up where that can be measured (a white net behind the
+        # post may join it there).
+        ok &= (valid & ~upper_jersey & (width >= p.min_width_px)
+               & (~upper_clean[:, 0]
+                  | (np.abs(upper_widths[:, 0] - width) <= p.max_width_change * width + 1.5)))
         # Whiteness of the vertical from 2 px above the foot to 90 % of the post's height
         # (as far as the image shows it).
         fractions = np.linspace(0.0, 1.0, _VERTICAL_SAMPLES)
@@ -233,6 +238,44 @@ class GoalPostDetector:
         ok &= white_up >= p.min_white_up * np.maximum(inside.sum(axis=1), 1)
         ok &= inside.sum(axis=1) >= 2
         return feet, width, ok
+
+    def _expected(self, camera: CameraModel, feet: np.ndarray,
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A post standing at each foot pixel: its image width and height (px), the image
+        direction down along it, and whether the foot is on the ground within range."""
+        p = self.params
+        ground, valid = camera.back_project_pixel_to_ground(feet)
+        distance = np.linalg.norm(ground - camera.position_field_mm, axis=1)
+        valid &= np.hypot(ground[:, 0], ground[:, 1]) <= p.max_distance_mm
+        expected = mean_focal_px(camera) * p.post_diameter_mm / np.where(valid, distance, 1e9)
+        top, _ = camera.project_field_to_pixel(
+            np.column_stack([np.nan_to_num(ground[:, :2]), np.full(len(feet), p.post_height_mm)]))
+        height = np.hypot(*(np.nan_to_num(top) - feet).T)
+        return expected, height, down_directions_px(camera, feet), valid
+
+    def _widths(self, image_bgr: np.ndarray, pixels: PixelClassifier, feet: np.ndarray,
+                down: np.ndarray, across: np.ndarray, lifts: np.ndarray, expected: np.ndarray,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Scans across the bar ``lifts`` (K, L) px above the feet: white run widths (K, L),
+        shifts of the run's middle along ``across`` (K, L), whether the run was measured
+        cleanly (white in the middle, not reaching the probe's ends) and whether a jersey
+        colour lies beside the bar (K,): a robot's arm or leg, not a post."""
+        half = 1.6 * expected + 3.0
+        offsets = np.linspace(-1.0, 1.0, _WIDTH_PROBE_SAMPLES)
+        centres = feet[:, None, :] - lifts[..., None] * down[:, None, :]  # (K, L, 2)
+        probes = (centres[:, :, None, :] + (half[:, None, None] * offsets)[..., None]
+                  * across[:, None, None, :])  # (K, L, W, 2)
+        colours, inside = read_pixels(image_bgr, probes)
+        classes = pixels.classify(colours)
+        white = (classes == WHITE) & inside
+        middle = _WIDTH_PROBE_SAMPLES // 2
+        left, right = _run_around(white, middle)
+        spacing = (2.0 * half / (_WIDTH_PROBE_SAMPLES - 1))[:, None]
+        clean = (left > 0) & (right < _WIDTH_PROBE_SAMPLES - 1) & white[..., middle]
+        jersey = inside & (classes != FIELD) & (
+            (classes == BLACK) | (pixels.saturation_ratio(colours) >= self.params.jersey_saturation))
+        return ((right - left + 1) * spacing, (0.5 * (left + right) - middle) * spacing, clean,
+                jersey.any(axis=(1, 2)))
 
     # ----------------------------------------------------------------- output
     def _percepts(self, image_bgr: np.ndarray, pixels: PixelClassifier, camera: CameraModel,

@@ -29,7 +29,7 @@ from robot_agent.vision.color_classifier import make_classifier
 from robot_agent.vision.goal_post_detector import GoalPostDetector
 from robot_agent.vision.ground_truth import frame_truth
 from robot_agent.vision.robot_detector import RobotDetector
-from robot_agent.vision.scan_grid import build_scan_grid, sample
+from robot_agent.vision.scan_grid import ScanGrid, build_scan_grid, sample
 
 _BANDS_MM = (1000.0, 2000.0, 3000.0, 5000.0, 8000.0, 1e9)
 
@@ -40,6 +40,25 @@ def robot_frame_camera(renderer: CameraRenderer, scene: CameraScene, camera: str
         camera, renderer.intrinsics, torso_height_mm=scene.torso_height_mm,
         head_yaw_rad=scene.head_yaw_rad, head_pitch_rad=scene.head_pitch_rad,
         body_roll_rad=scene.body_roll_rad, body_pitch_rad=scene.body_pitch_rad)
+
+
+@dataclass(frozen=True)
+class ClassifiedFrame:
+    """What the detectors take: the image, the robot-frame camera, the grid, its classes."""
+
+    image_bgr: np.ndarray
+    camera: CameraModel
+    grid: ScanGrid
+    classes: np.ndarray
+
+
+def classified_frame(renderer: CameraRenderer, scene: CameraScene, camera_name: str,
+                     classifier, rng: np.random.Generator | None = None) -> ClassifiedFrame:
+    """Render one image and run the vision's first stages on it (as the pipeline does)."""
+    image = renderer.render(scene, camera_name, rng)
+    camera = robot_frame_camera(renderer, scene, camera_name)
+    grid = build_scan_grid(camera)
+    return ClassifiedFrame(image, camera, grid, classifier.classify(sample(image, grid)))
 
 
 @dataclass
@@ -134,15 +153,13 @@ def evaluate(frames: int, seed: int, *, noisy: bool = False, dark: bool = False,
         frame = random_frame(np.random.default_rng([seed, index]), bench, intrinsics)
         renderer = renderer_for(frame.blur_direction_deg)
         scene = frame.scene
-        image = renderer.render(scene, frame.camera, np.random.default_rng([seed, index, 1]))
+        seen = classified_frame(renderer, scene, frame.camera, colour,
+                                np.random.default_rng([seed, index, 1]))
         truth = frame_truth(scene, renderer.camera_model(scene, frame.camera))
-        camera = robot_frame_camera(renderer, scene, frame.camera)
-        grid = build_scan_grid(camera)
-        classes = colour.classify(sample(image, grid))
         results = {}
         for name, detector in detectors.items():
             start = time.thread_time()
-            results[name] = detector.detect(image, camera, grid, classes)
+            results[name] = detector.detect(seen.image_bgr, seen.camera, seen.grid, seen.classes)
             cpu_ms[name].append((time.thread_time() - start) * 1000.0)
         balls = [(np.array(truth.ball.position_robot_mm), truth.ball.distance_mm, None)] \
             if truth.ball is not None and truth.ball.visible else []

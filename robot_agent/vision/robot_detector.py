@@ -5,8 +5,8 @@ line that is where the field ends and a long non-field run begins (the robot ris
 above the ground in the image, unlike lines or the ball). Candidate feet close to each
 other on the ground are one robot. Each robot is verified on the world vertical above its
 nearest foot point (a few pixels projected from the camera model): white legs low down
-and the jersey at torso height make a standing robot; a jersey close to the ground with
-nothing above it a fallen one. The jersey's colour, compared with the two teams' field
+and the jersey at torso height make a standing robot; a jersey close to the ground and
+none higher up a fallen one. The jersey's colour, compared with the two teams' field
 player and goalkeeper colours by chromaticity (brightness-free, so darker light does not
 matter) or as black, tells the team.
 """
@@ -192,7 +192,7 @@ class RobotDetector:
         standing = leg_white.any(axis=1) & ((jersey & torso).sum(1) >= p.min_jersey_samples)
         fallen = (~standing & ((jersey & low).sum(1) >= p.min_jersey_samples)
                   & ((body & low).sum(1) >= 0.7 * np.maximum(low.sum(1), 1))
-                  & ((body & high).sum(1) <= 0.3 * high.sum(1)))
+                  & ((jersey & high).sum(1) == 0))
         found = self._one_per_robot(feet_mm, foot_pixels, tall, standing | fallen)
         if len(found) == 0:
             return RobotPercepts()
