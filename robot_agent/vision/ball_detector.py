@@ -28,9 +28,11 @@ from robot_agent.hardware.camera.camera_model import CameraModel
 from robot_agent.representations import BallPercept, BallPercepts
 from robot_agent.vision.color_classifier import BLACK, FIELD, WHITE, ColorRuleParameters
 from robot_agent.vision.object_scans import (
+    ImageScan,
+    Runs,
     PixelClassifier,
     ground_covariance,
-    nonfield_runs,
+    image_scan,
     read_pixels,
     sphere_radius_px,
 )
@@ -120,12 +122,13 @@ class BallDetector:
         self._ray_steps = np.arange(1, p.ray_samples + 1) / p.ray_samples  # (S,)
 
     def detect(self, image_bgr: np.ndarray, camera: CameraModel, grid: ScanGrid,
-               classes: np.ndarray) -> BallPercepts:
+               classes: np.ndarray, scan: ImageScan | None = None) -> BallPercepts:
         """Ball percepts (robot frame when ``camera`` is) of one image and its classified grid."""
-        pixels = PixelClassifier.for_image(image_bgr, grid, classes, self.params.colour_rule)
+        scan = scan or image_scan(image_bgr, grid, classes, self.params.colour_rule)
+        pixels = scan.pixels
         if pixels is None:
             return BallPercepts()
-        centres, radii = self.candidates(camera, grid, classes)
+        centres, radii = self.candidates(camera, grid, scan.runs)
         _, black = self._interior(image_bgr, pixels, centres, radii)
         centres, radii = centres[black > 0.0], radii[black > 0.0]  # cheap: no black, no ball
         if len(centres) == 0:
@@ -139,12 +142,11 @@ class BallDetector:
         return self._percepts(camera, centres[ok], fitted[ok])
 
     # ----------------------------------------------------------------- candidates
-    def candidates(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray,
+    def candidates(self, camera: CameraModel, grid: ScanGrid, runs: Runs,
                    ) -> tuple[np.ndarray, np.ndarray]:
         """Pixel centres (K, 2) and expected radii (K,) of runs that could cross a ball,
         most ball-like first, one per place."""
         p = self.params
-        runs = nonfield_runs(grid, classes)
         bounded = runs.field_before | runs.field_after  # thinned lines may start in the ball
         first, last = runs.first[bounded], runs.last[bounded]
         start = np.column_stack([grid.u_px[first], grid.v_px[first]]).astype(float)

@@ -25,11 +25,13 @@ from robot_agent.hardware.camera.camera_model import CameraModel
 from robot_agent.representations import GoalPostPercept, GoalPostPercepts, GoalPostSide
 from robot_agent.vision.color_classifier import BLACK, FIELD, WHITE, ColorRuleParameters
 from robot_agent.vision.object_scans import (
+    ImageScan,
+    Runs,
     PixelClassifier,
     down_directions_px,
     ground_covariance,
+    image_scan,
     mean_focal_px,
-    nonfield_runs,
     read_pixels,
 )
 from robot_agent.vision.scan_grid import HORIZONTAL, ScanGrid
@@ -96,12 +98,13 @@ class GoalPostDetector:
         self.params = params or GoalPostDetectorParameters()
 
     def detect(self, image_bgr: np.ndarray, camera: CameraModel, grid: ScanGrid,
-               classes: np.ndarray) -> GoalPostPercepts:
+               classes: np.ndarray, scan: ImageScan | None = None) -> GoalPostPercepts:
         """Goal post percepts (robot frame when ``camera`` is) of one image."""
-        pixels = PixelClassifier.for_image(image_bgr, grid, classes, self.params.colour_rule)
+        scan = scan or image_scan(image_bgr, grid, classes, self.params.colour_rule)
+        pixels = scan.pixels
         if pixels is None:
             return GoalPostPercepts()
-        candidates = self.candidates(camera, grid, classes)
+        candidates = self.candidates(camera, grid, classes, scan.runs)
         if len(candidates) == 0:
             return GoalPostPercepts()
         feet, seen_px, ok = self._feet(image_bgr, pixels, camera, candidates)
@@ -120,7 +123,8 @@ class GoalPostDetector:
         return self._percepts(image_bgr, pixels, camera, feet[kept], widths[kept])
 
     # ----------------------------------------------------------------- candidates
-    def candidates(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray) -> np.ndarray:
+    def candidates(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray,
+                   runs: Runs) -> np.ndarray:
         """Pixels (K, 2) on possible posts, one per column neighbourhood: the middle and
         both ends of white runs on horizontal lines first, then the second sample of white-starting
         runs on radial lines that rise from the field at least a third of a post's height
@@ -139,7 +143,6 @@ class GoalPostDetector:
             # The middle, and both ends: a net may join both posts' runs into one.
             for chosen in ((starts + ends) // 2, starts + inset, ends - inset):
                 points.append(np.column_stack([grid.u_px[chosen], grid.v_px[chosen]]))
-        runs = nonfield_runs(grid, classes)
         rising = runs.field_before & white[runs.first] & (runs.last > runs.first)
         first, last = runs.first[rising], runs.last[rising]
         distance = np.hypot(*(grid.ground_robot_mm[first]

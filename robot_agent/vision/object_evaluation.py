@@ -28,6 +28,7 @@ from robot_agent.vision.bench import VisionBenchParameters, random_frame
 from robot_agent.vision.color_classifier import make_classifier
 from robot_agent.vision.goal_post_detector import GoalPostDetector
 from robot_agent.vision.ground_truth import frame_truth
+from robot_agent.vision.object_scans import image_scan
 from robot_agent.vision.robot_detector import RobotDetector
 from robot_agent.vision.scan_grid import ScanGrid, build_scan_grid, sample
 
@@ -148,7 +149,7 @@ def evaluate(frames: int, seed: int, *, noisy: bool = False, dark: bool = False,
     colour = make_classifier(classifier)
     detectors = {"ball": BallDetector(), "posts": GoalPostDetector(), "robots": RobotDetector()}
     tallies = {name: _Tally() for name in detectors}
-    cpu_ms = {name: [] for name in detectors}
+    cpu_ms: dict[str, list[float]] = {name: [] for name in ("shared_scan", *detectors, "all")}
     for index in range(frames):
         frame = random_frame(np.random.default_rng([seed, index]), bench, intrinsics)
         renderer = renderer_for(frame.blur_direction_deg)
@@ -157,10 +158,15 @@ def evaluate(frames: int, seed: int, *, noisy: bool = False, dark: bool = False,
                                 np.random.default_rng([seed, index, 1]))
         truth = frame_truth(scene, renderer.camera_model(scene, frame.camera))
         results = {}
+        start = time.thread_time()
+        scan = image_scan(seen.image_bgr, seen.grid, seen.classes)
+        cpu_ms["shared_scan"].append((time.thread_time() - start) * 1000.0)
         for name, detector in detectors.items():
             start = time.thread_time()
-            results[name] = detector.detect(seen.image_bgr, seen.camera, seen.grid, seen.classes)
+            results[name] = detector.detect(seen.image_bgr, seen.camera, seen.grid, seen.classes,
+                                            scan)
             cpu_ms[name].append((time.thread_time() - start) * 1000.0)
+        cpu_ms["all"].append(sum(cpu_ms[name][-1] for name in cpu_ms if name != "all"))
         balls = [(np.array(truth.ball.position_robot_mm), truth.ball.distance_mm, None)] \
             if truth.ball is not None and truth.ball.visible else []
         tallies["ball"].add(balls, [(np.array(b.position_robot_mm), None)

@@ -62,10 +62,10 @@ def read_pixels(image_bgr: np.ndarray, points_px: np.ndarray) -> tuple[np.ndarra
     height, width = image_bgr.shape[:2]
     u = np.rint(points_px[..., 0])
     v = np.rint(points_px[..., 1])
-    inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)
-    u = np.clip(np.nan_to_num(u), 0, width - 1).astype(np.intp)
-    v = np.clip(np.nan_to_num(v), 0, height - 1).astype(np.intp)
-    return image_bgr[v, u], inside
+    inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)  # False for NaN
+    u[~inside] = 0
+    v[~inside] = 0
+    return image_bgr[v.astype(np.intp), u.astype(np.intp)], inside
 
 
 @dataclass(frozen=True)
@@ -133,3 +133,19 @@ def down_directions_px(camera: CameraModel, pixels_px: np.ndarray) -> np.ndarray
     pixels = np.atleast_2d(np.asarray(pixels_px, float))
     direction = nadir[:2] - pixels * nadir[2]
     return direction / np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-12)
+
+
+@dataclass(frozen=True)
+class ImageScan:
+    """What the ball, goal post and robot detectors share per image (build it once with
+    ``image_scan`` and pass it to each ``detect``)."""
+
+    pixels: PixelClassifier | None  # None: no field in the image
+    runs: Runs
+
+
+def image_scan(image_bgr: np.ndarray, grid: ScanGrid, classes: np.ndarray,
+               rule: ColorRuleParameters | None = None) -> ImageScan:
+    return ImageScan(PixelClassifier.for_image(image_bgr, grid, classes,
+                                               rule or ColorRuleParameters()),
+                     nonfield_runs(grid, classes))

@@ -21,10 +21,12 @@ from robot_agent.hardware.camera.scene import DEFAULT_TEAM_COLOURS, JERSEY_BGR
 from robot_agent.representations import RobotPercept, RobotPercepts
 from robot_agent.vision.color_classifier import BLACK, FIELD, WHITE, ColorRuleParameters
 from robot_agent.vision.object_scans import (
+    ImageScan,
+    Runs,
     PixelClassifier,
     ground_covariance,
+    image_scan,
     mean_focal_px,
-    nonfield_runs,
     read_pixels,
 )
 from robot_agent.vision.scan_grid import ScanGrid
@@ -38,6 +40,8 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     robot_height_mm: float = 575.0  # head top of a standing Nao
     min_run_fraction: float = 0.2  # non-field run over the robot's expected image height
     cluster_mm: float = 300.0  # feet closer than this on the ground are one robot
+    candidate_cell_mm: float = 100.0  # one candidate foot per ground cell of this size
+    max_candidates: int = 32  # verified per image, nearest first
     centre_offset_mm: float = 70.0  # the robot's ground point lies behind its nearest foot
     column_offsets_mm: tuple[float, ...] = (-120.0, -60.0, 0.0, 60.0, 120.0)  # sideways
     leg_heights_mm: tuple[float, float] = (60.0, 200.0)
@@ -57,6 +61,8 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("robot_height_mm must be within 100..2000")
         if not 0.0 < self.min_run_fraction <= 1.0:
             raise ValueError("min_run_fraction must be within (0, 1]")
+        if not 10.0 <= self.candidate_cell_mm <= 1000.0 or not 1 <= self.max_candidates <= 500:
+            raise ValueError("candidate_cell_mm must be within 10..1000, max_candidates 1..500")
         if not 10.0 <= self.cluster_mm <= 2000.0 or not 0.0 <= self.centre_offset_mm <= 500.0:
             raise ValueError("cluster_mm must be within 10..2000, centre_offset_mm 0..500")
         if not 1 <= len(self.column_offsets_mm) <= 16 or any(
@@ -104,24 +110,24 @@ class RobotDetector:
         self._reference_chroma = references / np.maximum(references.sum(axis=1, keepdims=True), 1.0)
 
     def detect(self, image_bgr: np.ndarray, camera: CameraModel, grid: ScanGrid,
-               classes: np.ndarray) -> RobotPercepts:
+               classes: np.ndarray, scan: ImageScan | None = None) -> RobotPercepts:
         """Robot percepts (robot frame when ``camera`` is) of one image."""
-        pixels = PixelClassifier.for_image(image_bgr, grid, classes, self.params.colour_rule)
+        scan = scan or image_scan(image_bgr, grid, classes, self.params.colour_rule)
+        pixels = scan.pixels
         if pixels is None:
             return RobotPercepts()
-        feet, foot_pixels, tall = self.feet(camera, grid, classes)
+        feet, foot_pixels, tall = self.feet(camera, grid, scan.runs)
         if len(feet) == 0:
             return RobotPercepts()
         return self._verify(image_bgr, pixels, camera, feet, foot_pixels, tall)
 
     # ----------------------------------------------------------------- candidates
-    def feet(self, camera: CameraModel, grid: ScanGrid, classes: np.ndarray,
+    def feet(self, camera: CameraModel, grid: ScanGrid, runs: Runs,
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ground points (R, 2) where tall non-field runs rise from the field, nearest
         first, with the pixel (R, 2) where each run starts and the robot's expected image
         height there (R,)."""
         p = self.params
-        runs = nonfield_runs(grid, classes)
         first, last, line = runs.first[runs.field_before], runs.last[runs.field_before], \
             runs.line[runs.field_before]
         ground = 0.5 * (grid.ground_robot_mm[first] + grid.ground_robot_mm[first - 1])
@@ -132,6 +138,11 @@ class RobotDetector:
         keep = (np.isfinite(distance) & (distance <= p.max_distance_mm)
                 & ((length >= p.min_run_fraction * tall) | at_border))
         order = np.flatnonzero(keep)[np.argsort(distance[keep], kind="stable")]
+        # One candidate per ground cell (a line seen along its length starts many runs),
+        # at most max_candidates, nearest first.
+        cells = np.floor(ground[order] / p.candidate_cell_mm).astype(np.int64)
+        _, unique = np.unique(cells[:, 0] * 100003 + cells[:, 1], return_index=True)
+        order = order[np.sort(unique)][: p.max_candidates]
         pixels = np.column_stack([grid.u_px[first[order]], grid.v_px[first[order]]]).astype(float)
         return ground[order], pixels, tall[order]
 
