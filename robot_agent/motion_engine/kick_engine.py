@@ -50,6 +50,9 @@ PHASES = (LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK)
 # a strike): the strike's end pose is held this long so the foot arrives there.
 EXECUTE_HOLD_S = 0.08
 _TORSO_YAW_STEPS = 4
+# Side kicks: the inner side's contact point this far ahead of the ankle (the foot reaches
+# 0.1 m ahead of it); far forward, so that a ball before the toes is still reached.
+SIDE_CONTACT_AHEAD_M = 0.06
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 
@@ -174,11 +177,10 @@ class KickEngine:
         kind, direction, kicking, requested = self._kind_and_side(ball)
         if kind == "front":
             yaw = direction
-            contact = (p.foot_contact_front, 0.0)
         else:
             sign = 1.0 if kicking == nao.LEFT else -1.0  # inner side is -sign y
             yaw = direction + sign * math.pi / 2.0
-            contact = (0.04, -sign * p.foot_contact_side)
+        contact = self._contact(kind, kicking)
         c, s = math.cos(yaw), math.sin(yaw)
         cx, cy = c * contact[0] - s * contact[1], s * contact[0] + c * contact[1]
         ux, uy = math.cos(direction), math.sin(direction)
@@ -315,14 +317,17 @@ class KickEngine:
         joints, reachable = self._solve(com, height, roll, foot, kicking, weight)
         return self._frame(joints, com, contact, False, reachable)
 
+    def _contact(self, kind: str, kicking: int) -> tuple[float, float]:
+        """The contact point on the kicking foot (from its ankle, foot frame, m)."""
+        if kind == "front":
+            return (self.params.foot_contact_front, 0.0)
+        sign = 1.0 if kicking == nao.LEFT else -1.0  # the inner side is at -sign y
+        return (SIDE_CONTACT_AHEAD_M, -sign * self.params.foot_contact_side)
+
     def _touches(self, plan: KickPlan, foot: tuple[float, float, float, float]) -> bool:
         """Whether the contact point has reached the ball's surface."""
         p = self.params
-        if plan.kind == "front":
-            contact = (p.foot_contact_front, 0.0)
-        else:
-            sign = 1.0 if plan.kicking_side == nao.LEFT else -1.0
-            contact = (0.04, -sign * p.foot_contact_side)
+        contact = self._contact(plan.kind, plan.kicking_side)
         c, s = math.cos(foot[3]), math.sin(foot[3])
         cx = foot[0] + c * contact[0] - s * contact[1]
         cy = foot[1] + s * contact[0] + c * contact[1]
