@@ -161,12 +161,8 @@ class BallDetector:
                 & (chord <= p.max_chord_ratio * 2.0 * radius + p.chord_slack_px))
         middle, radius, ratio = middle[keep], radius[keep], ratio[keep]
         order = np.argsort(np.abs(np.log(ratio)), kind="stable")[: 4 * p.max_candidates]
-        chosen: list[int] = []
-        for index in order.tolist():  # greedy: one candidate per ball-sized neighbourhood
-            if all(np.hypot(*(middle[index] - middle[j])) > radius[j] for j in chosen):
-                chosen.append(index)
-                if len(chosen) == p.max_candidates:
-                    break
+        middle, radius = middle[order], radius[order]
+        chosen = _greedy_apart(middle, radius)[: p.max_candidates]
         return middle[chosen], radius[chosen]
 
     # ----------------------------------------------------------------- shape
@@ -250,19 +246,27 @@ class BallDetector:
             return BallPercepts()
         positions, valid = camera.back_project_pixel_to_ground(centres, p.ball_radius_mm)
         order = np.argsort(-radii, kind="stable")  # nearest (largest) first
-        kept: list[int] = []
-        for index in order.tolist():
-            if valid[index] and all(np.hypot(*(centres[index] - centres[j])) > radii[j]
-                                    for j in kept):
-                kept.append(index)
-        kept = kept[:p.max_balls]
+        order = order[valid[order]]
+        kept = order[_greedy_apart(centres[order], radii[order])][: p.max_balls]
         covariances = ground_covariance(camera, centres[kept], p.ball_radius_mm,
                                         (p.centre_sigma_px, p.centre_sigma_px),
                                         p.covariance_floor_mm)
         return BallPercepts(balls=tuple(
             BallPercept(position_robot_mm=(float(positions[i, 0]), float(positions[i, 1])),
                         covariance_robot_mm2=covariance)
-            for i, covariance in zip(kept, covariances)))
+            for i, covariance in zip(kept.tolist(), covariances)))
+
+
+def _greedy_apart(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Indices of the points kept in order, each farther than a kept one's radius from it."""
+    distance = np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
+    suppressed = np.zeros(len(centres), bool)
+    kept = []
+    for index in range(len(centres)):
+        if not suppressed[index]:
+            kept.append(index)
+            suppressed |= distance[index] <= radii[index]
+    return np.array(kept, int)
 
 
 def _kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -41,7 +41,7 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     min_run_fraction: float = 0.2  # non-field run over the robot's expected image height
     cluster_mm: float = 300.0  # feet closer than this on the ground are one robot
     candidate_cell_mm: float = 100.0  # one candidate foot per ground cell of this size
-    max_candidates: int = 32  # verified per image, nearest first
+    max_candidates: int = 20  # verified per image, nearest first
     centre_offset_mm: float = 70.0  # the robot's ground point lies behind its nearest foot
     column_offsets_mm: tuple[float, ...] = (-120.0, -60.0, 0.0, 60.0, 120.0)  # sideways
     leg_heights_mm: tuple[float, float] = (60.0, 200.0)
@@ -88,7 +88,7 @@ class RobotDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("covariance_floor_mm must be within 0..1000")
 
 
-_HEIGHT_SAMPLES = 16  # pixels read up each vertical above a robot's feet
+_HEIGHT_SAMPLES = 12  # pixels read up each vertical above a robot's feet
 
 
 class RobotDetector:
