@@ -85,6 +85,10 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     mark_max_extent_mm: float = 200.0  # penalty mark: its points within this extent
     mark_min_points: int = 2
     mark_max_candidates: int = 4  # clusters tried, largest first
+    mark_max_run_mm: float = 150.0  # white runs through the 100 mm cross (plus 1.5 samples)
+    mark_ring_mm: tuple[float, float] = (110.0, 260.0)  # verification ring about the mark ...
+    mark_ring_min_samples: int = 6  # ... with at least this many samples
+    mark_ring_min_field: float = 0.9  # ... this fraction of them field
     mark_max_distance_mm: float = 3000.0
     mark_min_clearance_mm: float = 250.0  # ... and this far from every line and the circle (the
     # penalty area front line is 350 mm from the mark)
@@ -92,8 +96,13 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
-            if getattr(self, name) < 0:
+            value = getattr(self, name)
+            if (min(value) if isinstance(value, tuple) else value) < 0:
                 raise ValueError(f"{name} must be >= 0")
+        if not 0.0 < self.mark_ring_mm[0] < self.mark_ring_mm[1]:
+            raise ValueError("mark_ring_mm must be (inner, outer) with 0 < inner < outer")
+        if not 0.0 < self.mark_ring_min_field <= 1.0:
+            raise ValueError("mark_ring_min_field must be within (0, 1]")
         if self.min_chain_points < 2 or self.mark_min_points < 1:
             raise ValueError("min_chain_points must be >= 2 and mark_min_points >= 1")
         if not self.line_mean_error_px <= self.line_max_error_px:
@@ -113,6 +122,8 @@ class LinePoints:
     line: np.ndarray  # (P,) scan line index
     pixel_px: np.ndarray  # (P, 2) float
     ground_robot_mm: np.ndarray  # (P, 2)
+    run_mm: np.ndarray | None = None  # (P,) ground length of the white run
+    step_mm: np.ndarray | None = None  # (P,) ground length of one sample there
 
     def __len__(self) -> int:
         return len(self.line)
@@ -212,7 +223,8 @@ def line_points(grid: ScanGrid, segments: Segments, boundary: FieldBoundary,
     """White runs with field on both sides (vectorised over all segments)."""
     count = len(segments)
     if count < 3:
-        return LinePoints(np.empty(0, np.int64), np.empty((0, 2)), np.empty((0, 2)))
+        return LinePoints(np.empty(0, np.int64), np.empty((0, 2)), np.empty((0, 2)),
+                          np.empty(0), np.empty(0))
     cls, line, length = segments.cls, segments.line, segments.length
     index = np.arange(count)
 
@@ -234,10 +246,11 @@ def line_points(grid: ScanGrid, segments: Segments, boundary: FieldBoundary,
     ground = grid.ground_robot_mm
     extent = np.hypot(*(ground[last] - ground[first]).T)
     ok = np.isfinite(extent) & (extent <= params.max_point_extent_mm)
-    chosen, first, last = chosen[ok], first[ok], last[ok]
+    chosen, first, last, extent = chosen[ok], first[ok], last[ok], extent[ok]
     pixel = 0.5 * (np.column_stack([grid.u_px[first], grid.v_px[first]])
                    + np.column_stack([grid.u_px[last], grid.v_px[last]])).astype(float)
-    return LinePoints(line[chosen], pixel, 0.5 * (ground[first] + ground[last]))
+    step = np.hypot(*(ground[last + 1] - ground[last]).T)  # the next sample is field, same line
+    return LinePoints(line[chosen], pixel, 0.5 * (ground[first] + ground[last]), extent, step)
 
 
 # --------------------------------------------------------------------------- 2. chains
@@ -580,7 +593,8 @@ class LineFinder:
                                   float(math.atan2(middle.direction[1], middle.direction[0])),
                                   circle.points)
         crossings = self._crossings(fragments, circle, middle, camera)
-        mark, mark_cov = self._penalty_mark(points, circle_parts, fragments, circle, camera)
+        mark, mark_cov = self._penalty_mark(points, circle_parts, fragments, circle, camera, grid,
+                                            classes)
         return LineFinderResult(points, chains, fragments, circle_parts, crossings, circle,
                                 mark, mark_cov,
                                 self._debug(points, chains, circle_parts) if debug else {})
@@ -695,7 +709,8 @@ class LineFinder:
     # ----------------------------------------------------------------- penalty mark
     def _penalty_mark(self, points: LinePoints, circle_parts: list[np.ndarray],
                       fragments: list[LineFragment],
-                      circle: CenterCircle | None, camera: CameraModel,
+                      circle: CenterCircle | None, camera: CameraModel, grid: ScanGrid,
+                      classes: np.ndarray,
                       ) -> tuple[np.ndarray | None, tuple[float, float, float] | None]:
         params = self.params
         if not len(points):
@@ -720,19 +735,49 @@ class LineFinder:
                 continue  # in a cluster tried already
             tried |= near[seed]
             attempts += 1
-            centre = self._mark_candidate(ground, free[near[seed]], taken, fragments, circle)
-            if centre is not None:
+            centre = self._mark_candidate(points, free[near[seed]], taken, fragments, circle)
+            if centre is not None and self._field_around(centre, camera, grid, classes):
                 covariance = ground_covariance_robot_mm2(camera, centre[None],
                                                          params.pixel_sigma_px)[0]
                 return centre, tuple(float(c) for c in covariance)
         return None, None
 
-    def _mark_candidate(self, ground: np.ndarray, cluster: np.ndarray, taken: np.ndarray,
+    def _field_around(self, centre: np.ndarray, camera: CameraModel, grid: ScanGrid,
+                      classes: np.ndarray) -> bool:
+        """Verification on the grid: the ring around a mark candidate lies in the image
+        and its samples are field all around (a line piece or a robot's foot continues
+        into the ring)."""
+        params = self.params
+        angles = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)
+        outline = centre + params.mark_ring_mm[1] * np.column_stack([np.cos(angles), np.sin(angles)])
+        pixels, in_front = camera.project_field_to_pixel(
+            np.column_stack([outline, np.zeros(len(outline))]))
+        if not (in_front.all() and camera.intrinsics.in_image(pixels).all()):
+            return False
+        offset = grid.ground_robot_mm - centre
+        distance = np.hypot(offset[:, 0], offset[:, 1])
+        ring = (distance >= params.mark_ring_mm[0]) & (distance <= params.mark_ring_mm[1])
+        if ring.sum() < params.mark_ring_min_samples:
+            return False
+        # Quadrants about the direction from the robot: near, far, left and right side.
+        radial = centre / max(float(np.hypot(*centre)), 1e-9)
+        along = offset[ring] @ radial
+        across = offset[ring] @ np.array([-radial[1], radial[0]])
+        quadrant = np.where(np.abs(along) >= np.abs(across), np.sign(along) + 1, np.sign(across) + 2)
+        if len(np.unique(quadrant)) < 3:
+            return False
+        return bool(np.mean(classes[ring] == FIELD_CLASS) >= params.mark_ring_min_field)
+
+    def _mark_candidate(self, points: LinePoints, cluster: np.ndarray, taken: np.ndarray,
                         fragments: list[LineFragment], circle: CenterCircle | None,
                         ) -> np.ndarray | None:
         """The cluster's centre when it is small, near enough and clear of every line."""
         params = self.params
+        ground = points.ground_robot_mm
         centre = ground[cluster].mean(axis=0)
+        if points.run_mm is not None and np.any(
+                points.run_mm[cluster] > params.mark_max_run_mm + 1.5 * points.step_mm[cluster]):
+            return None  # a run longer than the flat mark allows: a robot's foot stands up
         if np.hypot(*centre) > params.mark_max_distance_mm or np.any(
                 np.hypot(*(ground[cluster] - centre).T) > params.mark_max_extent_mm / 2.0):
             return None
