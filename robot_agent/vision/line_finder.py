@@ -492,6 +492,9 @@ def fit_center_circle(ground: np.ndarray, radius_mm: float, params: LineFinderPa
         middle = ground[len(ground) // 2]
         side = np.sign((centre0 - middle) @ normal) if math.isfinite(radius0) else 1.0
         centre0 = middle + (side or 1.0) * radius_mm * normal
+    min_arc = math.radians(params.circle_min_arc_deg)
+    if _angular_span(np.arctan2(*(ground - centre0).T[::-1])) < 0.8 * min_arc:
+        return None  # too short an arc about the start: not worth the fit
     sigma = _point_sigma_mm(ground)
 
     def residuals(centre: np.ndarray) -> np.ndarray:
@@ -507,7 +510,7 @@ def fit_center_circle(ground: np.ndarray, radius_mm: float, params: LineFinderPa
     rms = float(np.sqrt(np.mean(result.fun ** 2)))
     bearing = np.arctan2(*(ground - centre).T[::-1])
     arc = _angular_span(bearing)
-    if rms > params.circle_max_rms or arc < math.radians(params.circle_min_arc_deg):
+    if rms > params.circle_max_rms or arc < min_arc:
         return None
     jacobian = result.jac
     scale = max(rms ** 2, 1.0)
