@@ -80,3 +80,14 @@ def test_model_from_joints_uses_tilt_and_height():
     assert np.allclose(model.camera_to_field, expected.camera_to_field)
     horizon = model.horizon_line()
     assert horizon is not None and abs(horizon.angle_rad()) > 0.01  # roll tilts the horizon
+
+
+def test_ground_covariance_grows_with_distance_mostly_in_range():
+    from robot_agent.vision.camera_matrix import ground_covariance_robot_mm2
+
+    camera = camera_model_from_sensors("top", RENDERER.intrinsics, 0.0, 0.2, 320.0)
+    covariance = ground_covariance_robot_mm2(camera, np.array([[1000.0, 0.0], [3000.0, 0.0]]))
+    near, far = covariance
+    assert far[0] > 5.0 * near[0]  # range (x) variance grows about with distance^4
+    assert far[0] > 10.0 * far[2]  # straight ahead, range is worse than bearing
+    assert np.all(covariance[:, [0, 2]] > 0.0)
