@@ -4,7 +4,8 @@ The chain of the Nao Devils 2011 vision (team report 3.1, 3.2, 3.5.3), stage by 
 scan grid from the camera model (radial lines on the field, horizontal ones above the
 horizon), the grid's pixels sampled and colour-classified (colour table or the
 field-relative classifier), runs along the scan lines and the field boundary, then the
-line finder and the ball, goal post and robot detectors on those. Nothing reads the
+line finder, and the ball, goal post and robot detectors on one shared image scan (field
+colour of this image, non-field runs). Nothing reads the
 whole image: the detectors' verification scans read a few pixels around candidates.
 
 All percepts are in the frame of the camera model: built from the robot's own joint
@@ -36,6 +37,7 @@ from robot_agent.vision.color_classifier import (
 )
 from robot_agent.vision.goal_post_detector import GoalPostDetector, GoalPostDetectorParameters
 from robot_agent.vision.line_finder import LineFinder, LineFinderParameters, LineFinderResult
+from robot_agent.vision.object_scans import image_scan
 from robot_agent.vision.percepts import VisionPercepts
 from robot_agent.vision.robot_detector import RobotDetector, RobotDetectorParameters
 from robot_agent.vision.scan_grid import ScanGrid, ScanGridParameters, build_scan_grid, sample
@@ -51,6 +53,8 @@ class VisionParameters(Struct, frozen=True, forbid_unknown_fields=True):
     """Every stage's parameter block (each stage module's defaults)."""
 
     scan_grid: ScanGridParameters = ScanGridParameters()
+    # The colour rule of the grid classifier and of the image scan the three object
+    # detectors share (their own colour_rule blocks apply only when they run alone).
     colours: ColorRuleParameters = ColorRuleParameters()
     min_field_run: int = 3  # field boundary: last field run of at least this many samples
     lines: LineFinderParameters = LineFinderParameters()
@@ -110,11 +114,13 @@ class VisionPipeline:
         lap("segments")
         lines = self.line_finder.find(camera, grid, classes, segments, boundary, debug)
         lap("lines")
-        balls = self.ball_detector.detect(image_bgr, camera, grid, classes)
+        scan = image_scan(image_bgr, grid, classes, self.params.colours)
+        lap("object_scan")
+        balls = self.ball_detector.detect(image_bgr, camera, grid, classes, scan)
         lap("ball")
-        posts = self.goal_post_detector.detect(image_bgr, camera, grid, classes)
+        posts = self.goal_post_detector.detect(image_bgr, camera, grid, classes, scan)
         lap("goal_posts")
-        robots = self.robot_detector.detect(image_bgr, camera, grid, classes)
+        robots = self.robot_detector.detect(image_bgr, camera, grid, classes, scan)
         lap("robots")
         stage_ms["total"] = sum(stage_ms.values())
         return VisionPercepts(
