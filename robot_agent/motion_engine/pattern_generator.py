@@ -26,6 +26,10 @@ to ``maxSpeedXForwardOmni`` while also walking sideways or turning), moving aver
 and per axis at most ``maxAcc*`` acceleration, for at most ``accDelay*`` frames (then the
 request applies directly). Each step is planned with the speed of the tick it is planned.
 
+Turning while walking (speed requests): the body yaw lags R by about one step's turn, so
+each step's translation is turned back by that turn (else the robot crabs: at 0.1 m/s
+and 0.5 rad/s it drifted 0.012 m/s sideways in its own frame).
+
 Heading control (speed requests): the engine's ``heading_correction`` (rad/s, from the
 gyro) is added to each planned step's turn, not to the request: so the forward limit
 stays the straight-walk one, and the step's reported speed is the requested one.
@@ -361,7 +365,12 @@ class PatternGenerator:
                     and all(abs(c) <= _EPS_SPEED for c in wanted)):
                 return None
             turn = v[2] + self.heading_correction
-            return poses.arc((v[0], v[1], turn), half), v
+            dx, dy, dth = poses.arc((v[0], v[1], turn), half)
+            # Turning, the body yaw (the mean of the feet, the trailing foot only follows
+            # parallel) lags R by about one step's turn: R's translation is turned back
+            # by it, so that the body moves at the requested (vx, vy) in its own frame.
+            c, s = math.cos(dth), math.sin(dth)
+            return (c * dx + s * dy, -s * dx + c * dy, dth), v
         if r.kind == "target" and r.target is not None:
             # Reached when the robot would stand on the target after closing now (the
             # feet can lag R: they turn only outwards and keep their distance).

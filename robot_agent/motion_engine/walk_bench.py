@@ -21,8 +21,10 @@ measures the torso's motion in the field frame. Figures (:func:`measure_walking`
   knocks over the 0.2 m/s walk, binary-searched with the same seed at the same gait
   phase (start of a left single support), with and without feedback.
 
-"Without feedback" sets ``sensorControlRatio`` and the GyroTilt gains to 0; "with
-feedback" uses :data:`FEEDBACK` on top of the default parameters (walking.json).
+Speeds, stop and start use the default parameters (walking.json: no ZMP/CoM sensor
+feedback, no GyroTilt, heading control on). The ZMP and push comparisons use
+:data:`FEEDBACK` on top of them ("with feedback") against ``sensorControlRatio`` and the
+GyroTilt gains at 0 ("without").
 
 Run: ``nice .venv/bin/python -m robot_agent.motion_engine.walk_bench [--quick]`` (prints
 JSON to stdout, progress to stderr).
@@ -62,7 +64,7 @@ PUSH_RESOLUTION_NS = 0.05
 PUSH_SURVIVE_S = 3.0
 FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
                                 "rollControllerParams": [0.0, 0.0, 0.0]}
-FEEDBACK: dict[str, Any] = {}  # the defaults of walking.json are the feedback variant
+FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.05}  # the largest ratio found stable (see the report)
 
 
 def _log(message: str) -> None:
@@ -224,31 +226,29 @@ def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | boo
     walk_s = 6.0 if quick else 30.0
     short_s = 6.0 if quick else 15.0
     result: dict[str, float | bool] = {}
+    defaults: dict[str, Any] = {}  # walking.json as it is
     feedback = FEEDBACK
     no_feedback = {**FEEDBACK, **FEEDBACK_OFF}
 
-    best, measured, _ = fastest_forward(walk_s, seed, feedback)
+    best, measured, tried = fastest_forward(walk_s, seed, defaults)
     result["max_stable_forward_request_mps"] = best
     result["max_stable_forward_mps"] = measured
+    first = tried[round(FORWARD_FROM_MPS, 3)]  # the 0.3 m/s walk
+    result["walk_0_3_fell"] = first["fell_s"] is not None
+    result["walk_0_3_mps"] = first["vx"]
+    result["walk_0_3_heading_drift_degps"] = math.degrees(first["vr"])
 
-    trial = run_trial((0.3, 0.0, 0.0), walk_s, feedback, seed)
-    vx, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
-    result["walk_0_3_fell"] = trial.fell_s is not None
-    result["walk_0_3_mps"] = vx
-    result["walk_0_3_heading_drift_degps"] = math.degrees(vr)
-    _log(f"0.3 m/s for {walk_s} s: fell {trial.fell_s} vx {vx:.3f} drift {math.degrees(vr):.2f} deg/s")
-
-    trial = run_trial((0.0, SIDEWAYS_MPS, 0.0), short_s, feedback, seed)
+    trial = run_trial((0.0, SIDEWAYS_MPS, 0.0), short_s, defaults, seed)
     _, vy, _ = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["sideways_mps"] = vy if trial.fell_s is None else 0.0
     _log(f"sideways: fell {trial.fell_s} vy {vy:.3f}")
 
-    trial = run_trial((0.0, 0.0, TURN_RADPS), short_s, feedback, seed)
+    trial = run_trial((0.0, 0.0, TURN_RADPS), short_s, defaults, seed)
     _, _, vr = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["turn_degps"] = math.degrees(vr) if trial.fell_s is None else 0.0
     _log(f"turn: fell {trial.fell_s} vr {math.degrees(vr):.1f} deg/s")
 
-    trial = run_trial(OMNI_SPEED, short_s, feedback, seed)
+    trial = run_trial(OMNI_SPEED, short_s, defaults, seed)
     omni = trial.robot_frame_speed(SETTLE_S + MEASURE_FROM_S, period_s=GAIT_CYCLE_S)
     result["omni_vx_mps"], result["omni_vy_mps"], result["omni_vr_radps"] = omni
     result["omni_ok"] = trial.fell_s is None and all(
@@ -256,7 +256,7 @@ def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | boo
     _log(f"omni {OMNI_SPEED}: fell {trial.fell_s} measured {np.round(omni, 3).tolist()}")
 
     stop_s = SETTLE_S + 3.0
-    trial = run_trial((TRACKING_MPS, 0.0, 0.0), 3.0 + 4.0, feedback, seed, stop_at_s=stop_s)
+    trial = run_trial((TRACKING_MPS, 0.0, 0.0), 3.0 + 4.0, defaults, seed, stop_at_s=stop_s)
     planned = trial.steps_planned_at_stop or 0
     last_step = max(trial.steps) if trial.steps else 0
     rest_index = next((i for i in range(len(trial.standing))
@@ -271,7 +271,7 @@ def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | boo
          f"standing after {result['stop_time_s']:.2f} s, still {still}")
 
     trial = run_trial((max(best, FORWARD_FROM_MPS), 0.0, 0.0), 4.0,
-                      {**feedback, "maxSpeedXForward": max(best, 0.35)}, seed)
+                      {**defaults, "maxSpeedXForward": max(best, 0.35)}, seed)
     result["start_from_standing_ok"] = trial.fell_s is None
     _log(f"start from standing at {max(best, FORWARD_FROM_MPS):.2f} m/s: fell {trial.fell_s}")
 

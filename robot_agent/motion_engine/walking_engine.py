@@ -63,6 +63,7 @@ HEAD_STIFFNESS = 0.8
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 _ANTI_WINDUP = 0.2  # rad, bound of the GyroTilt PID integral
+HEADING_START_STEPS = 2  # heading control integrates from the step after these
 GYRO_FILTER = 0.3  # first-order low-pass of the gyro rates into the GyroTilt PID (per tick)
 
 
@@ -360,6 +361,8 @@ class WalkingEngine:
             self._heading_error = 0.0
             self.pattern.heading_correction = 0.0
             return
+        if sample.step <= HEADING_START_STEPS:
+            return  # the body only starts turning: its lag is no slip to correct
         self._heading_error += (yaw_rate - sample.speed[2]) * self.dt
         limit = p.heading_control_max
         correction = -p.heading_control_gain * self._heading_error

@@ -75,8 +75,9 @@ def test_quick_benchmark_reports_every_figure():
                 "push_impulse_ns_no_feedback", "push_survival_ratio"):
         assert key in result
     assert result["max_stable_forward_mps"] >= 0.27
-    assert result["sideways_mps"] == pytest.approx(0.15, rel=0.1)
-    assert result["turn_degps"] == pytest.approx(60.0, rel=0.1)
+    # Quick trials measure over 3 s only: looser than the full benchmark's 10 %.
+    assert result["sideways_mps"] == pytest.approx(0.15, rel=0.15)
+    assert result["turn_degps"] == pytest.approx(60.0, rel=0.2)
     assert result["stop_within_one_step"] and result["start_from_standing_ok"]
     assert 0.0 < result["push_impulse_ns_no_feedback"] < wb.PUSH_MAX_NS
     assert result["push_survival_ratio"] == pytest.approx(

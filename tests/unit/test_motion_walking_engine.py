@@ -319,7 +319,7 @@ def test_a_constant_zmp_error_moves_the_planned_com_smoothly():
     assert abs(ys[-1]) < 0.001  # and went back
 
 
-def _heading_run(yaw_rate, seconds: float = 4.0, **changes):
+def _heading_run(yaw_rate, seconds: float = 6.0, **changes):
     """Walk straight at 0.2 m/s with the gyro reporting ``yaw_rate``; the planned turn
     of the steps (rad/s of the planned body yaw over the last second)."""
     engine = _engine(**changes)
