@@ -85,30 +85,42 @@ class Trial:
 
     def robot_frame_speed(self, start_s: float, end_s: float | None = None,
                           period_s: float = 0.0) -> tuple[float, float, float]:
-        """The constant (vx, vy, vr) in the robot frame that moves the robot from its
-        pose at ``start_s`` to its pose at the end (``end_s``, shortened to a whole number
-        of ``period_s``: a gait cycle, so that the sway cancels): the arc between the two
-        poses, inverted."""
+        """The mean (vx, vy, vr) in the robot frame from ``start_s`` to the end (``end_s``):
+        each piece of ``period_s`` (a gait cycle, so that the sway cancels; 0: one piece)
+        gives the constant speed of the arc between its two poses, and the pieces are
+        averaged (the turn over the whole span)."""
         rows = [r for r in self.track if r[0] >= start_s and (end_s is None or r[0] <= end_s)]
         if len(rows) < 2:
             return (0.0, 0.0, 0.0)
+        ticks = len(rows) - 1
         if period_s > 0.0:
-            cycles = math.floor((rows[-1][0] - rows[0][0]) / period_s + 1e-9)
-            if cycles >= 1:
-                stop = rows[0][0] + cycles * period_s
-                rows = [r for r in rows if r[0] <= stop + 1e-9]
-        (t0, x0, y0, h0), (t1, x1, y1, h1) = rows[0], rows[-1]
-        span = t1 - t0
-        c, s = math.cos(h0), math.sin(h0)
-        dx, dy = c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0)
-        turn = h1 - h0
-        # displacement = M (vx, vy) span, M = [[sin a, cos a - 1], [1 - cos a, sin a]] / a
-        if abs(turn) < 1e-9:
-            return (dx / span, dy / span, 0.0)
-        a = turn
-        m = np.array([[math.sin(a), math.cos(a) - 1.0], [1.0 - math.cos(a), math.sin(a)]]) / a
-        vx, vy = np.linalg.solve(m, np.array([dx, dy])) / span
-        return (float(vx), float(vy), turn / span)
+            dt = (rows[-1][0] - rows[0][0]) / ticks
+            per = max(1, round(period_s / dt))
+            ticks = ticks // per * per if ticks >= per else ticks
+        else:
+            per = ticks
+        rows = rows[:ticks + 1]
+        speeds = [_arc_speed(rows[i], rows[min(i + per, ticks)])
+                  for i in range(0, ticks, per)]
+        vx = float(np.mean([v[0] for v in speeds]))
+        vy = float(np.mean([v[1] for v in speeds]))
+        return (vx, vy, (rows[-1][3] - rows[0][3]) / (rows[-1][0] - rows[0][0]))
+
+
+def _arc_speed(start, end) -> tuple[float, float]:
+    """The constant robot-frame (vx, vy) that, with the turn between the two track rows
+    (t, x, y, heading), moves the robot from ``start`` to ``end``."""
+    (t0, x0, y0, h0), (t1, x1, y1, h1) = start, end
+    span = t1 - t0
+    c, s = math.cos(h0), math.sin(h0)
+    dx, dy = c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0)
+    a = h1 - h0
+    if abs(a) < 1e-6:
+        return (dx / span, dy / span)
+    # displacement = M (vx, vy) span, M = [[sin a, cos a - 1], [1 - cos a, sin a]] / a
+    m = np.array([[math.sin(a), math.cos(a) - 1.0], [1.0 - math.cos(a), math.sin(a)]]) / a
+    vx, vy = np.linalg.solve(m, np.array([dx, dy])) / span
+    return (float(vx), float(vy))
 
 
 def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,

@@ -23,8 +23,9 @@ Pipeline of a tick (report 2.1, figure 2.1):
 6. the planned body motion: the CoM's ground point and the body yaw, as a displacement in
    the robot frame over this tick (``torso_delta``, what drives the kinematic world body),
    its integral (odometry), and the after-preview pose relative to the robot now;
-7. heading control (speed requests, ``headingControlGain``): the gyro's yaw rate minus
-   the planned turn, integrated, corrects the turn of the steps planned from now on.
+7. heading control (speed requests turning at most 0.1 rad/s, ``headingControlGain``):
+   the gyro's yaw rate minus the planned turn, integrated, corrects the turn of the steps
+   planned from now on.
 
 Units: SI inside (m, rad, s); robot frame x forward, y left.
 """
@@ -63,6 +64,9 @@ HEAD_STIFFNESS = 0.8
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 _ANTI_WINDUP = 0.2  # rad, bound of the GyroTilt PID integral
+HEADING_HOLD_MAX_TURN = 0.1  # rad/s: heading control only holds a (nearly) straight course;
+# turning, the feet's yaw slip varies from step to step and correcting it a preview late
+# made fast turns slip more (60 deg/s asked: 49-66 measured with it, 55-56 without)
 HEADING_START_STEPS = 2  # heading control integrates from the step after these
 GYRO_FILTER = 0.3  # first-order low-pass of the gyro rates into the GyroTilt PID (per tick)
 
@@ -354,10 +358,11 @@ class WalkingEngine:
         """Heading control while walking at a speed: the gyro's yaw rate against the
         step's planned turn, integrated, turned into a correction of the steps still to be
         planned (so it acts a preview later). Feet slip in yaw, so without it a straight
-        walk drifts and a turn falls short of the request."""
+        walk drifts (turning requests are left alone, see HEADING_HOLD_MAX_TURN)."""
         p = self.params
         if (yaw_rate is None or p.heading_control_gain == 0.0 or not walking
-                or self._request.kind != "speed"):
+                or self._request.kind != "speed"
+                or abs(self._request.speed[2]) > HEADING_HOLD_MAX_TURN):
             self._heading_error = 0.0
             self.pattern.heading_correction = 0.0
             return

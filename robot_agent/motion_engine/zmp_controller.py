@@ -25,7 +25,10 @@ computed on the measurement scaled by RO^-1/2 (RO spans 13 orders of magnitude: 
 the Riccati solver returns a non-stabilising gain). The innovation is multiplied by the
 sensorControlRatio (0 = no sensor feedback, the observer then runs the model alone), and
 each measurement row is compared with the estimate of the frame it was measured in
-(sensor delay of the ZMP, HAL delay of the joint angles that give the CoM).
+(sensor delay of the ZMP, HAL delay of the joint angles that give the CoM); the
+correction goes to the frame after that one and is carried forward through A0 to the
+stored estimates since and to the current one, so that the same error is not applied
+again on each tick of the delay.
 
 Start-up validation: both the closed-loop controller and the observer must be strictly
 stable (spectral radius < 1), otherwise the parameters are rejected naming the file.
