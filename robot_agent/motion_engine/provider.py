@@ -212,6 +212,12 @@ class DortmundWalkSensorProvider(DortmundWalkProvider):
 
     REQUIRES = (*DortmundWalkProvider.REQUIRES, MotionSensorData)
 
+    @classmethod
+    def name(cls) -> str:
+        """One parameter block, timing and debug name for both variants, so a robot's
+        parameter file works with either physics."""
+        return DortmundWalkProvider.__name__
+
     def __init__(self, params: DortmundWalkParameters, context: ModuleContext) -> None:
         super().__init__(params, context)
         self.adapter = SensorAdapter(self.selector.walking.dt)

@@ -244,7 +244,10 @@ def test_the_stack_walks_with_sensors_on_the_articulated_robot_only():
     kinematic = RobotStack(1, 2, seed=1, config=MatchConfig())
     dynamic = RobotStack(1, 2, seed=1, config=MatchConfig(physics="dynamic"))
     assert kinematic.motion.order[0] == "DortmundWalkProvider"
-    assert dynamic.motion.order[0] == "DortmundWalkSensorProvider"
+    assert dynamic.motion.order[0] == "DortmundWalkProvider"  # one parameter block for both
+    override = {"DortmundWalkProvider": {"auto_stand_up": False}}
+    for config in (MatchConfig(), MatchConfig(physics="dynamic")):
+        assert RobotStack(1, 2, seed=1, config=config, parameters=override)
     assert motion_modules_for(MatchConfig(physics="dynamic"))[0] is DortmundWalkSensorProvider
     frame = _frame((0.0, 0.0, 9.81), joints=[0.1] * 24)
     out = dynamic.tick(frame)
