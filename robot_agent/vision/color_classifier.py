@@ -41,10 +41,10 @@ class ColorRuleParameters(Struct, frozen=True, forbid_unknown_fields=True):
     """Thresholds of the colour rule, relative to the reference field colour."""
 
     field_bgr: tuple[int, int, int] = (45, 140, 40)  # reference (the table's calibration)
-    field_min_greenness_ratio: float = 0.45  # of the field's greenness
+    field_min_greenness_ratio: float = 0.6  # of the field's greenness
     field_brightness_ratio_range: tuple[float, float] = (0.45, 1.8)
     white_min_brightness_ratio: float = 1.8  # of the field's brightness
-    white_max_saturation_ratio: float = 0.3  # of the sample's brightness
+    white_max_saturation_ratio: float = 0.45  # of the sample's brightness
     black_max_brightness_ratio: float = 0.6
     black_max_saturation_levels: float = 40.0  # 8-bit levels (at full field brightness)
     # Field-colour estimation (FieldRelativeClassifier): samples at least this green count.

@@ -56,7 +56,7 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     """Thresholds of the line finder (image px, ground mm, degrees)."""
 
     max_point_extent_mm: float = 700.0  # ground length of a white run that is a line point
-    max_transition_samples: int = 2  # "other" samples allowed between white and field (blur)
+    max_transition_samples: int = 3  # "other" samples allowed between white and field (blur)
     max_link_mm: float = 450.0  # ground gap between consecutive points of a chain
     max_link_angle_deg: float = 20.0  # chains do not reach back further (ground bearing)
     max_turn_deg: float = 35.0  # image turn between consecutive chain steps

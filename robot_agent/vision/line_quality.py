@@ -5,7 +5,7 @@ populated scenes (hardware.camera.renderer.random_scene) and, as many again, sce
 robot 1-3.5 m from the centre circle looking at it; runs the chain up to the line finder
 with the camera model built from the robot's sensors (robot frame) and reports, per image
 condition (clean; noise 6 levels + 3 px motion blur; 30 % darker light with the
-tableless classifier): crossing kind accuracy among detections matched to a visible
+tableless classifier; the blur in turn along four image directions): crossing kind accuracy among detections matched to a visible
 crossing, crossing recall and unmatched detections, penalty-mark recall and false marks,
 centre-circle recall where at least
 a third of it is visible, its centre error within 2 m, and the ms per stage (CPU time of
@@ -38,6 +38,7 @@ CONDITIONS = {
                    "tableless"),
 }
 STAGES = ("grid", "sample", "classify", "segments", "lines")
+BLUR_DIRECTIONS_DEG = (0.0, 45.0, 90.0, 135.0)  # image directions of the motion blur, in turn
 
 
 def circle_scene(rng: np.random.Generator, base: CameraScene) -> CameraScene:
@@ -53,7 +54,9 @@ def circle_scene(rng: np.random.Generator, base: CameraScene) -> CameraScene:
 
 def evaluate(frames: int, seed: int, condition: str) -> dict:
     image_params, classifier_name = CONDITIONS[condition]
-    renderer = CameraRenderer(CameraImageParameters(**image_params))
+    blurred = image_params.get("motion_blur_px", 0.0) > 0.0
+    renderers = {direction: CameraRenderer(CameraImageParameters(
+        **image_params, motion_blur_direction_deg=direction)) for direction in BLUR_DIRECTIONS_DEG}
     classifier = make_classifier(classifier_name)
     finder = LineFinder()
     rng = np.random.default_rng(seed)
@@ -68,6 +71,8 @@ def evaluate(frames: int, seed: int, condition: str) -> dict:
         if index % 2:
             scene = circle_scene(rng, scene)
         camera_name = "top" if rng.random() < 0.75 else "bottom"
+        direction = BLUR_DIRECTIONS_DEG[(index // 2) % len(BLUR_DIRECTIONS_DEG)]  # both kinds of scene
+        renderer = renderers[direction if blurred else 0.0]
         image = renderer.render(scene, camera_name, rng)
         truth = frame_truth(scene, renderer.camera_model(scene, camera_name))
         camera = camera_model_from_sensors(camera_name, renderer.intrinsics, scene.head_yaw_rad,
