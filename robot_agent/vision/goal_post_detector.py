@@ -41,8 +41,8 @@ class GoalPostDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True
     post_diameter_mm: float = FIELD_DIMENSIONS.goal_post_diameter_mm
     post_height_mm: float = FIELD_DIMENSIONS.goal_height_mm
     goal_width_mm: float = FIELD_DIMENSIONS.goal_inner_width_mm + FIELD_DIMENSIONS.goal_post_diameter_mm
-    min_run_px: int = 1  # white runs on horizontal lines at least this long
-    max_candidates: int = 12
+    min_run_px: int = 2  # white runs on horizontal lines at least this long
+    max_candidates: int = 16
     merge_px: float = 4.0  # candidates closer than this (along u) are one
     min_white_to_foot: float = 0.8  # white fraction from the candidate down to the foot
     width_ratio_range: tuple[float, float] = (0.55, 1.8)  # measured over expected width
@@ -54,7 +54,9 @@ class GoalPostDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True
     pair_tolerance_mm: float = 500.0  # two posts this close to a goal's width are a goal
     foot_sigma_px: tuple[float, float] = (1.0, 1.5)  # across, along the post
     covariance_floor_mm: float = 30.0
-    colour_rule: ColorRuleParameters = ColorRuleParameters()
+    # Posts are whiter than the nets behind them (which noise may push over the usual
+    # white threshold and join to the post).
+    colour_rule: ColorRuleParameters = ColorRuleParameters(white_min_brightness_ratio=2.3)
 
     def __post_init__(self) -> None:
         for name in ("post_diameter_mm", "post_height_mm", "goal_width_mm"):
@@ -101,9 +103,9 @@ class GoalPostDetector:
                classes: np.ndarray, scan: ImageScan | None = None) -> GoalPostPercepts:
         """Goal post percepts (robot frame when ``camera`` is) of one image."""
         scan = scan or image_scan(image_bgr, grid, classes, self.params.colour_rule)
-        pixels = scan.pixels
-        if pixels is None:
+        if scan.pixels is None:
             return GoalPostPercepts()
+        pixels = PixelClassifier(scan.pixels.field_bgr, self.params.colour_rule)
         candidates = self.candidates(camera, grid, classes, scan.runs)
         if len(candidates) == 0:
             return GoalPostPercepts()

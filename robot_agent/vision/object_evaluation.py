@@ -113,6 +113,8 @@ class _Tally:
                                   for b, f, s in zip(_BANDS_MM, self.found, self.seen)},
                "precision": round(self.correct / self.reported, 4) if self.reported else None,
                "reported": self.reported,
+               "mean_error_rel": round(float(np.mean(self.errors_rel)), 4)
+               if self.errors_rel else None,
                "median_error_rel": round(float(np.median(self.errors_rel)), 4)
                if self.errors_rel else None,
                "p90_error_rel": round(float(np.percentile(self.errors_rel, 90)), 4)
