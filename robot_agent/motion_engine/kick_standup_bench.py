@@ -173,8 +173,8 @@ def _kick_series(rng: np.random.Generator, kicks: int, side: bool) -> list[dict]
 
 
 def measure_kick_and_standup(seed: int = 0, kicks: int = 20, standups: int = 10) -> dict:
-    """Kick distance and direction error (front kicks ``kicks``, side kicks half as many,
-    at least one), falls, and stand-up success fractions from front and back."""
+    """Kick distance and direction error and falls (front kicks ``kicks``, side kicks half
+    as many, at least one), and stand-up success fractions from front and back."""
     rng = np.random.default_rng(seed)
     front = _kick_series(rng, kicks, side=False)
     side = _kick_series(rng, max(1, kicks // 2), side=True)
@@ -198,10 +198,11 @@ def measure_kick_and_standup(seed: int = 0, kicks: int = 20, standups: int = 10)
         "kick_distance_m_mean": mean(front, "distance_m"),
         "kick_distance_m_min": min((r["distance_m"] for r in front), default=0.0),
         "kick_angle_error_deg_mean": mean(front, "angle_error_deg"),
-        "kick_falls": sum(r["fell"] for r in front) + sum(r["fell"] for r in side),
+        "kick_falls": sum(r["fell"] for r in front),
         "side_kicks": len(side),
         "side_kick_distance_m_mean": mean(side, "distance_m"),
         "side_kick_angle_error_deg_mean": mean(side, "angle_error_deg"),
+        "side_kick_falls": sum(r["fell"] for r in side),
         "standup_trials": standups,
         "standup_success_front": successes["front"],
         "standup_success_back": successes["back"],
