@@ -30,8 +30,9 @@ def _add_match_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--delay", type=int, dest="delay_ms", help="team-message delay in sim ms")
     group.add_argument("--physics", choices=["kinematic", "dynamic"],
                        help="robot bodies: kinematic (default, fast) or the articulated Nao (dynamic)")
-    group.add_argument("--perception", choices=["oracle"],
-                       help="robot percepts: the hardware layer's percept oracle (vision lands later)")
+    group.add_argument("--perception", choices=["oracle", "vision"],
+                       help="robot percepts: the hardware layer's percept oracle (default), or "
+                            "camera images rendered in each robot and its vision pipeline")
     group.add_argument("--rules", help="rule profile: champions_cup, challenge_shield, custom (default) or a JSON path")
     group.add_argument("--teams", help="GameController team numbers A,B (default 1,2)")
     group.add_argument("--gc-udp", action="store_true", default=None,

@@ -36,7 +36,7 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
     channel: ChannelConfig = ChannelConfig()  # defaults, per-team and per-link overrides
     gc_delay_ms: int = 0  # game-controller packet delay
     team_numbers: tuple[int, int] = (1, 2)  # GameController team numbers
-    perception: str = "oracle"
+    perception: str = "oracle"  # "oracle" (noisy percepts from the snapshot) or "vision" (rendered images)
     physics: str = "kinematic"  # "kinematic" (rigid bodies moved by the walk plan) or "dynamic" (articulated Nao)
     rules: str = "custom"  # game-controller rule profile: champions_cup, challenge_shield, custom or a path
     gc_udp: bool = False  # GameController3 UDP bridge on loopback (3838 out, 3939 in)
@@ -62,8 +62,8 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
             raise ConfigError(f"duration_s: {self.duration_s} must be > 0")
         if self.physics not in ("kinematic", "dynamic"):
             raise ConfigError(f"physics: {self.physics!r} is not kinematic or dynamic")
-        if self.perception != "oracle":
-            raise ConfigError(f"perception: {self.perception!r} is not available (oracle)")
+        if self.perception not in ("oracle", "vision"):
+            raise ConfigError(f"perception: {self.perception!r} is not one of oracle, vision")
 
     @property
     def total_ticks(self) -> int:

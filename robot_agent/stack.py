@@ -6,10 +6,12 @@ cycles share one blackboard: what one cycle provides is an input of the other (t
 motion cycle sees the MotionRequest of this tick's cognition; cognition sees the
 odometry of the last motion tick), and such cross-cycle representations start at their
 defaults. Same frames in, same outputs out: the only randomness is the generator
-``numpy.random.default_rng([seed, team, player])`` of the percept oracle.
+``numpy.random.default_rng([seed, team, player])`` of the percept oracle or, with
+``perception="vision"``, of the camera images' noise.
 
 Parameters: every module's block has defaults; one JSON object per robot overrides them,
-keyed by module name (plus ``PerceptOracle`` for the hardware layer)::
+keyed by module name (plus ``PerceptOracle``, or ``CameraHardware`` with vision, for the
+hardware layer)::
 
     {"DortmundWalkProvider": {"walking": {"maxSpeedXForward": 0.2}},
      "PerceptOracle": {"ball": {"max_range_mm": 4000.0}}}
@@ -54,6 +56,7 @@ from robot_agent.framework import (
     Stopwatch,
     load_parameters,
 )
+from robot_agent.hardware.camera_hardware import CameraHardware, CameraHardwareParameters
 from robot_agent.hardware.percept_oracle import PerceptOracle, PerceptOracleParameters
 from robot_agent.hardware.sim_hardware import SimHardware
 from robot_agent.modules.cognition.ball_model_provider import BallModelProvider
@@ -67,6 +70,7 @@ from robot_agent.modules.motion.head_joint_request_provider import (
     HeadJointRequestProvider,
 )
 from robot_agent.modules.motion.motion_output_provider import MotionOutputProvider
+from robot_agent.modules.perception.vision_percept_provider import VisionPerceptProvider
 from robot_agent.motion_engine.provider import DortmundWalkProvider, DortmundWalkSensorProvider
 from robot_agent.representations import (
     GameState,
@@ -82,7 +86,9 @@ DYNAMIC_MOTION_MODULES: tuple[type[Module], ...] = (
 COGNITION_MODULES: tuple[type[Module], ...] = (
     GameStateProvider, SelfLocator, BallModelProvider, TeammateDataProvider, BehaviourControl,
     TeamMessageProvider, GcReturnProvider)
-ORACLE_BLOCK = "PerceptOracle"
+# The hardware layer's parameter block per perception mode (the rest are module blocks).
+HARDWARE_BLOCKS = {"oracle": "PerceptOracle", "vision": "CameraHardware"}
+VISION_MODULES: tuple[type[Module], ...] = (VisionPerceptProvider,)
 
 
 class StackOutput(Struct, frozen=True):
@@ -96,6 +102,12 @@ class StackOutput(Struct, frozen=True):
 def motion_modules_for(config: MatchConfig) -> tuple[type[Module], ...]:
     """The motion cycle for the match's physics (see the module doc)."""
     return DYNAMIC_MOTION_MODULES if config.physics == "dynamic" else MOTION_MODULES
+
+
+def cognition_modules_for(config: MatchConfig) -> tuple[type[Module], ...]:
+    """The cognition cycle: with ``perception="vision"`` the vision modules first."""
+    return (*VISION_MODULES, *COGNITION_MODULES) if config.perception == "vision" \
+        else COGNITION_MODULES
 
 
 def load_parameter_file(path: str | Path) -> dict[str, Any]:
@@ -117,10 +129,11 @@ class RobotStack:
                  parameters: Mapping[str, Mapping[str, Any]] | None = None,
                  parameter_file: str | Path | None = None,
                  motion_modules: Sequence[type[Module]] | None = None,
-                 cognition_modules: Sequence[type[Module]] = COGNITION_MODULES,
+                 cognition_modules: Sequence[type[Module]] | None = None,
                  field: FieldDimensions = FIELD) -> None:
         """``parameters`` (or the JSON ``parameter_file``) override module defaults;
-        ``motion_modules`` default to :func:`motion_modules_for` of the config."""
+        ``motion_modules`` and ``cognition_modules`` default to :func:`motion_modules_for`
+        and :func:`cognition_modules_for` of the config."""
         if parameters is not None and parameter_file is not None:
             raise ValueError("give parameters or parameter_file, not both")
         source = "parameters"
@@ -129,7 +142,10 @@ class RobotStack:
         parameters = dict(parameters or {})
         if motion_modules is None:
             motion_modules = motion_modules_for(config)
-        known = [cls.name() for cls in (*motion_modules, *cognition_modules)] + [ORACLE_BLOCK]
+        if cognition_modules is None:
+            cognition_modules = cognition_modules_for(config)
+        hardware_block = HARDWARE_BLOCKS[config.perception]
+        known = [cls.name() for cls in (*motion_modules, *cognition_modules)] + [hardware_block]
         unknown = sorted(set(parameters) - set(known))
         if unknown:
             raise ParameterError(f"{source}: unknown parameter block {unknown[0]!r} "
@@ -140,9 +156,14 @@ class RobotStack:
         context = ModuleContext(team=team, player=player, config=config, field=field,
                                 debug=self.debug)
         rng = np.random.default_rng([seed, team, player])
-        oracle_params = load_parameters(PerceptOracleParameters, parameters.get(ORACLE_BLOCK),
-                                        ORACLE_BLOCK, source)
-        self.hardware = SimHardware(PerceptOracle(oracle_params, rng, field))
+        if config.perception == "vision":
+            camera_params = load_parameters(CameraHardwareParameters,
+                                            parameters.get(hardware_block), hardware_block, source)
+            self.hardware = SimHardware(CameraHardware(camera_params, rng, field))
+        else:
+            oracle_params = load_parameters(PerceptOracleParameters,
+                                            parameters.get(hardware_block), hardware_block, source)
+            self.hardware = SimHardware(PerceptOracle(oracle_params, rng, field))
         self._sense_time = {"motion_tick": Stopwatch(), "cognition_tick": Stopwatch()}
 
         motion = [cls.create(context, parameters.get(cls.name()), source) for cls in motion_modules]
@@ -152,7 +173,7 @@ class RobotStack:
             self.debug.declare(module.debug_names())
         motion_provides = {kind for cls in motion_modules for kind in cls.PROVIDES}
         cognition_provides = {kind for cls in cognition_modules for kind in cls.PROVIDES}
-        hw_tick, hw_cognition = SimHardware.TICK_PROVIDES, SimHardware.COGNITION_PROVIDES
+        hw_tick, hw_cognition = SimHardware.TICK_PROVIDES, self.hardware.cognition_provides
         self.cognition = Scheduler("cognition", cognition,
                                    (*hw_tick, *hw_cognition, *motion_provides))
         self.motion = Scheduler("motion", motion, (*hw_tick, *cognition_provides))

@@ -94,8 +94,9 @@ class CameraHardware:
         scene = scene_from_snapshot(snapshot, head_pitch_rad=snapshot.head_pitch_rad,
                                     torso_height_mm=snapshot.torso_height_mm)
         joints = frame.joint_angles_rad
-        roll_rad, pitch_rad = (0.0, 0.0) if frame.accelerometer_mps2 is None else \
-            body_tilt_from_accelerometer(frame.accelerometer_mps2)
+        accelerometer = frame.accelerometer_mps2
+        roll_rad, pitch_rad = (0.0, 0.0) if accelerometer is None else \
+            body_tilt_from_accelerometer((accelerometer.x, accelerometer.y, accelerometer.z))
         torso_height_mm = torso_height_from_legs([joints[i] for i in _LEFT_LEG],
                                                  [joints[i] for i in _RIGHT_LEG], roll_rad,
                                                  pitch_rad)

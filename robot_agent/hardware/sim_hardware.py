@@ -4,9 +4,11 @@ This is the robot's NaoQi/LoLA-and-sockets layer in simulation. Every tick it pr
 FrameInfo, FallDownState and MotionSensorData (joint angles, IMU, FSRs as the frame
 carries them: measured on the articulated robot, synthesized on the kinematic one);
 game-controller packets and team messages are buffered like
-a socket and handed over on the next cognition tick. On cognition ticks it also renders
-the percepts (PerceptOracle) from the scene snapshot. It is the only code above the world
-that sees the snapshot; nothing it returns carries ground truth.
+a socket and handed over on the next cognition tick. On cognition ticks it also turns the
+scene snapshot into what the robot's perception starts from: with ``--perception oracle``
+the noisy percepts of the PerceptOracle, with ``--perception vision`` the rendered camera
+images (CameraHardware) that the vision modules of the cognition cycle process. It is the
+only code above the world that sees the snapshot; nothing it returns carries ground truth.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 from typing import Any
 
 from match_runtime.messages import SensorFrame, TeamMessageDelivery
+from robot_agent.hardware.camera_hardware import CameraHardware, CameraImages
 from robot_agent.hardware.percept_oracle import PerceptOracle
 from robot_agent.motion_engine.provider import motion_sensor_data
 from robot_agent.representations import (
@@ -28,19 +31,21 @@ from robot_agent.representations import (
     RobotPercepts,
 )
 
-_NO_PERCEPTS = (BallPercepts(), GoalPostPercepts(), LineCrossingPercepts(), RobotPercepts())
+_ORACLE_PERCEPTS: tuple[type, ...] = (BallPercepts, GoalPostPercepts, LineCrossingPercepts,
+                                      RobotPercepts)
+_NO_PERCEPTS = tuple(kind() for kind in _ORACLE_PERCEPTS)
 
 
 class SimHardware:
     # Provided on every tick, read by both cycles.
     TICK_PROVIDES: tuple[type, ...] = (FrameInfo, FallDownState, MotionSensorData)
-    # Provided on cognition ticks only.
-    COGNITION_PROVIDES: tuple[type, ...] = (GameControllerPackets, ReceivedTeamMessages,
-                                            BallPercepts, GoalPostPercepts, LineCrossingPercepts,
-                                            RobotPercepts)
 
-    def __init__(self, oracle: PerceptOracle) -> None:
-        self.oracle = oracle
+    def __init__(self, perception: PerceptOracle | CameraHardware) -> None:
+        self.perception = perception
+        # Provided on cognition ticks only.
+        self.cognition_provides: tuple[type, ...] = (
+            GameControllerPackets, ReceivedTeamMessages,
+            *(_ORACLE_PERCEPTS if isinstance(perception, PerceptOracle) else (CameraImages,)))
         self._gc_packets: list[bytes] = []
         self._team_messages: list[TeamMessageDelivery] = []
         self._upright = FallDownState(fallen=False)
@@ -58,5 +63,8 @@ class SimHardware:
         team = ReceivedTeamMessages(messages=tuple(self._team_messages))
         self._gc_packets.clear()
         self._team_messages.clear()
-        percepts = _NO_PERCEPTS if frame.snapshot is None else self.oracle.perceive(frame.snapshot)
+        if isinstance(self.perception, CameraHardware):
+            return tick + (gc, team, self.perception.capture(frame))
+        percepts = _NO_PERCEPTS if frame.snapshot is None else \
+            self.perception.perceive(frame.snapshot)
         return tick + (gc, team) + percepts

@@ -211,8 +211,8 @@ def test_stack_parameter_file_is_strict(tmp_path):
     stack = RobotStack(1, 2, 1, MatchConfig(), parameter_file=good)
     walk = next(m for m in stack.motion.modules if m.name() == "DortmundWalkProvider")
     assert walk.selector.walking.params.max_speed_x_forward == 0.2
-    assert stack.hardware.oracle.params.ball.max_range_mm == 3000.0
-    assert stack.hardware.oracle.params.ball.min_range_mm == 0.0  # other ball defaults kept
+    assert stack.hardware.perception.params.ball.max_range_mm == 3000.0
+    assert stack.hardware.perception.params.ball.min_range_mm == 0.0  # other ball defaults kept
 
     bad_block = tmp_path / "bad_block.json"
     bad_block.write_text(json.dumps({"SimpleWalker": {}}))

@@ -42,7 +42,7 @@ def _frame(ball=(1500.0, 2200.0, 50.0), cognition=True, joints=True, tick=3):
     command = MotionOutput(Pose2D(0.0, 0.0, 0.0), None, 0.0, None, HEAD_PITCH_RAD)
     angles = joint_truth_from_command(command) if joints else []
     return SensorFrame(tick, tick * 10, cognition, False, [], [], snapshot if cognition else None,
-                       joint_angles_rad=angles, accelerometer_mps2=(0.0, 0.0, 9.81))
+                       joint_angles_rad=angles, accelerometer_mps2=Vec3(0.0, 0.0, 9.81))
 
 
 def test_cameras_alternate_or_both():
