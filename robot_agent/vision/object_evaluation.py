@@ -3,11 +3,13 @@ engineer's own measurement; ``spl bench vision`` is the full vision's).
 
 The vision bench's scenes (bench.random_frame, same seeds: the ball placed in view in
 most frames, 9 robots of two teams), with a camera model in the robot frame built from
-the same joint angles the renderer used; what each image shows comes from ground_truth.frame_truth. A detection is
-correct when it lies within ``max(min_match_mm, match_fraction * distance)`` of a visible
-object of its kind. Run: ``python -m robot_agent.vision.object_evaluation --frames 1000``
-(``--noisy``: noise 6 levels and 3 px motion blur; ``--dark``: 70 % brightness;
-``--classifier table|tableless``).
+the same joint angles the renderer used; what each image shows comes from
+ground_truth.frame_truth. A detection is correct when it lies within
+``max(min_match_mm, match_fraction * distance)`` of a visible object of its kind (greedy
+nearest matching). Run: ``python -m robot_agent.vision.object_evaluation --frames 1000``
+(``--noisy``: noise 6 levels and 3 px motion blur in the frame's direction, rounded to
+10 deg; ``--dark``: 70 % brightness; ``--classifier table|tableless``). CPU time per
+detector is thread time (the machine is shared), the shared image scan counted once.
 """
 
 from __future__ import annotations

@@ -8,8 +8,10 @@ field) with the classifiers' own colour rule, so the check works with either cla
 and under darker light.
 
 Geometry: non-field runs along the radial scan lines (the candidates), expected sizes in
-pixels from the camera model, and the robot-frame covariance of a point found in the
-image (the pixel uncertainty pushed through the back-projection).
+pixels from the camera model, the image direction of the world vertical, and the
+robot-frame covariance of a point found in the image (the pixel uncertainty pushed
+through the back-projection). ``image_scan`` computes the per-image part once for all
+three detectors.
 """
 
 from __future__ import annotations
