@@ -162,6 +162,14 @@ def cmd_bench_world(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_motion(args: argparse.Namespace) -> int:
+    from match_runtime.bench import write_result
+    from robot_agent.motion_engine.motion_bench import bench_motion
+
+    write_result(bench_motion(args.seed, args.quick, args.kicks, args.standups), args.json)
+    return 0
+
+
 def cmd_bench_vision(args: argparse.Namespace) -> int:
     from match_runtime.bench import write_result
     from robot_agent.vision.bench import bench_vision_all
@@ -292,6 +300,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench_world = bench_sub.add_parser("world", help="world step cost and camera render time")
     bench_world.add_argument("--json", type=Path)
     bench_world.set_defaults(func=cmd_bench_world)
+    bench_motion = bench_sub.add_parser(
+        "motion", help="walk, ZMP tracking, push, kick and stand-up on the DART Nao; cycle cost")
+    bench_motion.add_argument("--seed", type=int, default=0)
+    bench_motion.add_argument("--kicks", type=int, default=20, help="front kicks (side kicks: half)")
+    bench_motion.add_argument("--standups", type=int, default=10, help="stand-ups per side")
+    bench_motion.add_argument("--quick", action="store_true", help="short trials (a smoke run)")
+    bench_motion.add_argument("--json", type=Path)
+    bench_motion.set_defaults(func=cmd_bench_motion)
     bench_vision = bench_sub.add_parser(
         "vision", help="vision pipeline on rendered frames: recall, precision, error, cost")
     bench_vision.add_argument("--frames", type=int, default=1000, help="frames per variant")
