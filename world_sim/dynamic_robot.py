@@ -40,10 +40,13 @@ Sensors (``DynamicNao.sensors``; truth taken at the end of each tick, fresh nois
   the end of the tick. Both: + bias + N(0, std); a per-robot bias drawn once from
   N(0, bias_spread) is added on top of the configured bias.
 * FSR (kg, like LoLA; order front-left, front-right, rear-left, rear-right per foot): the
-  normal forces of the contacts on each foot's sole in the tick's last substep, each
-  contact shared among the four sensors by bilinear weights of its position in the
-  rectangle the sensors span (points outside are clamped to it), in kgf (N / 9.81); + noise,
-  clipped at 0. Standing, the eight values sum to the robot's mass.
+  normal forces of the contacts on each foot's sole, each contact shared among the four
+  sensors by bilinear weights of its position in the rectangle the sensors span (points
+  outside are clamped to it), averaged over all substeps of the tick, in kgf (N / 9.81);
+  + noise, clipped at 0. Standing, the eight values sum to the robot's mass. The average:
+  a real FSR is read once per 10 ms and its resistance (and the board's filter) smooths
+  the load over that time, while DART's contact forces hop between the sole's corners from
+  one substep to the next (the last substep alone gave a ZMP about 85 mm RMS off in a walk).
 * fallen: the torso's z axis tilted more than ``fallen_tilt_rad`` from vertical sets the
   flag; it clears when the tilt is back under ``upright_tilt_rad`` (hysteresis) or on
   ``reset_standing``. Not noisy (it is the world's verdict, like the kinematic mode's).
@@ -386,6 +389,8 @@ class DynamicNao:
         self._acc = -self._gravity @ _rotation_from_vector(*positions[0:3])  # at rest: -g, torso frame
         self._gyro = np.zeros(3)
         self._fsr = np.zeros(8)
+        self._fsr_sum_n = np.zeros(8)  # the substeps' forces since the last end_tick
+        self._fsr_substeps = 0
         self._fallen = fallen
 
     # ------------------------------------------------------------------ stepping hooks
@@ -416,10 +421,37 @@ class DynamicNao:
             if self._push_substeps == 0:
                 self._push_force = None
 
-    def end_tick(self, tick_s: float, foot_contacts: tuple[list, list] | None = None) -> None:
-        """Take the tick's sensor truth. ``foot_contacts``: per foot (left, right) a list of
-        (contact point in the world frame (3,), normal force in N) of the last substep's
-        contacts on that foot."""
+    def add_foot_contacts(self, foot_contacts: tuple[list, list]) -> None:
+        """One substep's sole contacts for the FSRs: per foot (left, right) a list of
+        (contact point in the world frame (3,), normal force in N); an empty list is a foot
+        in the air (it counts in the tick's average)."""
+        ceiling = self.params.fsr_sole_tolerance_m - FOOT_HEIGHT * MM  # sole height in the foot frame
+        fsr = self._fsr_sum_n
+        for side, contacts in enumerate(foot_contacts):
+            if not contacts:
+                continue
+            (r00, r01, r02, t0), (r10, r11, r12, t1), (r20, r21, r22, t2), _ = \
+                self._feet[side].getWorldTransform().matrix().tolist()
+            rear, front, right, left = self._fsr_layouts[side]
+            base = 4 * side
+            for point, force in contacts:
+                # the point in the foot frame: R^T (p - t)
+                dx, dy, dz = point[0] - t0, point[1] - t1, point[2] - t2
+                if r02 * dx + r12 * dy + r22 * dz > ceiling:
+                    continue  # on the top or the sides of the foot, not pressing on the sole
+                x = r00 * dx + r10 * dy + r20 * dz
+                y = r01 * dx + r11 * dy + r21 * dz
+                u = min(max((x - rear) / (front - rear), 0.0), 1.0)  # 1: the front row
+                v = min(max((y - right) / (left - right), 0.0), 1.0)  # 1: the left column
+                fsr[base] += force * u * v
+                fsr[base + 1] += force * u * (1.0 - v)
+                fsr[base + 2] += force * (1.0 - u) * v
+                fsr[base + 3] += force * (1.0 - u) * (1.0 - v)
+        self._fsr_substeps += 1
+
+    def end_tick(self, tick_s: float) -> None:
+        """Take the tick's sensor truth (the FSRs: the mean of the substeps given to
+        ``add_foot_contacts`` since the last call)."""
         skeleton = self.skeleton
         positions = skeleton.getPositions()
         velocities = skeleton.getVelocities()
@@ -433,30 +465,9 @@ class DynamicNao:
         self._acc = (acceleration - self._gravity) @ rotation  # world -> torso frame: R^T a
         self._gyro = omega @ rotation
 
-        fsr = [0.0] * 8
-        if foot_contacts is not None:
-            ceiling = self.params.fsr_sole_tolerance_m - FOOT_HEIGHT * MM  # sole height in the foot frame
-            for side, contacts in enumerate(foot_contacts):
-                if not contacts:
-                    continue
-                (r00, r01, r02, t0), (r10, r11, r12, t1), (r20, r21, r22, t2), _ = \
-                    self._feet[side].getWorldTransform().matrix().tolist()
-                rear, front, right, left = self._fsr_layouts[side]
-                base = 4 * side
-                for point, force in contacts:
-                    # the point in the foot frame: R^T (p - t)
-                    dx, dy, dz = point[0] - t0, point[1] - t1, point[2] - t2
-                    if r02 * dx + r12 * dy + r22 * dz > ceiling:
-                        continue  # on the top or the sides of the foot, not pressing on the sole
-                    x = r00 * dx + r10 * dy + r20 * dz
-                    y = r01 * dx + r11 * dy + r21 * dz
-                    u = min(max((x - rear) / (front - rear), 0.0), 1.0)  # 1: the front row
-                    v = min(max((y - right) / (left - right), 0.0), 1.0)  # 1: the left column
-                    fsr[base] += force * u * v
-                    fsr[base + 1] += force * u * (1.0 - v)
-                    fsr[base + 2] += force * (1.0 - u) * v
-                    fsr[base + 3] += force * (1.0 - u) * (1.0 - v)
-        self._fsr = np.array(fsr) / FSR_NEWTON_PER_KG
+        self._fsr = self._fsr_sum_n / (max(self._fsr_substeps, 1) * FSR_NEWTON_PER_KG)
+        self._fsr_sum_n = np.zeros(8)
+        self._fsr_substeps = 0
 
         tilt = math.acos(min(max(rotation[2, 2], -1.0), 1.0))
         if self._fallen:
@@ -573,6 +584,7 @@ class DynamicWorld:
             self._naos[key].reset_standing(Pose2D((index - (len(keys) - 1) / 2) * 500.0, 0.0, 0.0))
         self._naos_list = list(self._naos.values())
         self._substeps_per_tick: dict[float, int] = {}
+        self._robot_pairs: set[tuple[RobotKey, RobotKey]] = set()  # of the last substep
 
     def _build_ground(self) -> None:
         p = self.params
@@ -641,32 +653,15 @@ class DynamicWorld:
             nao.before_substep()
 
     def after_substep(self) -> None:
+        """Ends pushes, hands every robot the substep's sole contacts (FSRs), keeps the
+        robot-robot pairs for ``end_tick``."""
         for nao in self._naos_list:
             if nao._push_substeps:
                 nao.after_substep()
+        self._robot_pairs = self._scan_contacts()
 
-    def step(self, tick_s: float = 0.01) -> DynamicStepResult:
-        """Advance one motion tick (a whole number of substeps); sensors then hold its end."""
-        substeps = self._substeps_per_tick.get(tick_s)
-        if substeps is None:
-            substeps = round(tick_s / self.params.substep_s)
-            if substeps < 1 or abs(substeps * self.params.substep_s - tick_s) > 1e-9:
-                raise ValueError(f"tick_s {tick_s} is not a positive multiple of substep_s "
-                                 f"{self.params.substep_s}")
-            self._substeps_per_tick[tick_s] = substeps
-        naos = self._naos_list
-        world = self.world
-        for _ in range(substeps):
-            for nao in naos:
-                nao.before_substep()
-            world.step(False)  # False: keep the servo commands set above
-            for nao in naos:
-                if nao._push_substeps:
-                    nao.after_substep()
-        return self.end_tick(tick_s)
-
-    def end_tick(self, tick_s: float) -> DynamicStepResult:
-        """Sensor truth of every robot from the last substep's contacts; robot-robot contacts."""
+    def _scan_contacts(self) -> set[tuple[RobotKey, RobotKey]]:
+        """The last substep's contacts: sole contacts to each robot, robot pairs returned."""
         feet: dict[RobotKey, tuple[list, list]] = {key: ([], []) for key in self._naos}
         pairs: set[tuple[RobotKey, RobotKey]] = set()
         owners = self._shape_owner
@@ -684,5 +679,30 @@ class DynamicWorld:
                     magnitude = abs(fx * nx + fy * ny + fz * nz)
                     feet[owner[0]][owner[2]].append((contact.point.tolist(), magnitude))
         for key, nao in self._naos.items():
-            nao.end_tick(tick_s, feet[key])
-        return DynamicStepResult(sorted(pairs))
+            nao.add_foot_contacts(feet[key])
+        return pairs
+
+    def step(self, tick_s: float = 0.01) -> DynamicStepResult:
+        """Advance one motion tick (a whole number of substeps); sensors then hold its end."""
+        substeps = self._substeps_per_tick.get(tick_s)
+        if substeps is None:
+            substeps = round(tick_s / self.params.substep_s)
+            if substeps < 1 or abs(substeps * self.params.substep_s - tick_s) > 1e-9:
+                raise ValueError(f"tick_s {tick_s} is not a positive multiple of substep_s "
+                                 f"{self.params.substep_s}")
+            self._substeps_per_tick[tick_s] = substeps
+        naos = self._naos_list
+        world = self.world
+        for _ in range(substeps):
+            for nao in naos:
+                nao.before_substep()
+            world.step(False)  # False: keep the servo commands set above
+            self.after_substep()
+        return self.end_tick(tick_s)
+
+    def end_tick(self, tick_s: float) -> DynamicStepResult:
+        """Sensor truth of every robot (FSRs: the mean over the tick's substeps); the robot
+        pairs in contact in the last substep."""
+        for nao in self._naos_list:
+            nao.end_tick(tick_s)
+        return DynamicStepResult(sorted(self._robot_pairs))

@@ -15,7 +15,8 @@ from match_runtime.messages import Pose2D
 from world_sim.dynamic_bench import bench_dynamic
 from world_sim.dynamic_robot import (KNOCK_OVER_IMPULSE_NS, SAFE_IMPULSE_NS, DynamicParams, DynamicWorld,
                                      NaoSensorParams, SensorNoise)
-from world_sim.nao_model import JOINT_INDEX, JOINT_NAMES, STAND_POSE, TOTAL_MASS_KG, pose_array
+from world_sim.nao_model import (FOOT_HEIGHT, FSR_LEFT_MM, JOINT_INDEX, JOINT_NAMES, STAND_POSE, TOTAL_MASS_KG,
+                                 pose_array)
 
 KEY = (1, 1)
 TICK = 0.01
@@ -148,6 +149,24 @@ def test_fsr_follows_the_weight_to_one_foot():
     assert not nao.fallen
     assert truth.fsr_left_kg.sum() > 1.3 * truth.fsr_right_kg.sum()
     assert truth.fsr_total_kg == pytest.approx(TOTAL_MASS_KG, rel=0.10)
+
+
+def test_fsr_reads_the_mean_of_the_ticks_substeps():
+    """A contact under the front-left sensor in one substep of two and none in the other
+    (the foot in the air) reads half its force on that sensor alone."""
+    world = _world()
+    nao = world.robot(KEY)
+    foot = nao.model.bodies["LFoot"].getWorldTransform().matrix()
+    x_mm, y_mm = FSR_LEFT_MM[0]
+    point = (foot @ np.array([x_mm / 1000.0, y_mm / 1000.0, -FOOT_HEIGHT / 1000.0, 1.0]))[:3]
+    nao.add_foot_contacts(([(point.tolist(), 2.0 * 9.81)], []))
+    nao.add_foot_contacts(([], []))
+    nao.end_tick(TICK)
+    truth = nao.truth()
+    assert truth.fsr_left_kg == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-6)
+    assert truth.fsr_right_kg == pytest.approx([0.0] * 4)
+    nao.end_tick(TICK)  # no substep since: the sums start again from zero
+    assert nao.truth().fsr_total_kg == 0.0
 
 
 def test_imu_reads_gravity_up_and_no_rotation_when_standing():
