@@ -304,11 +304,10 @@ def _image_line_fit(pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     principal axis of the 2x2 scatter in closed form."""
     centroid = pixels.mean(axis=0)
     centred = pixels - centroid
-    sxx, sxy, syy = (centred[:, 0] ** 2).sum(), (centred[:, 0] * centred[:, 1]).sum(), \
-        (centred[:, 1] ** 2).sum()
+    (sxx, sxy), (_, syy) = (centred.T @ centred).tolist()
     angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
     direction = np.array([math.cos(angle), math.sin(angle)])
-    return centroid, direction, np.abs(centred[:, 1] * direction[0] - centred[:, 0] * direction[1])
+    return centroid, direction, np.abs(centred @ np.array([-direction[1], direction[0]]))
 
 
 def fits_line(pixels: np.ndarray, params: LineFinderParameters) -> bool:
@@ -645,12 +644,22 @@ class LineFinder:
             <= gate[:, None]
         best, best_support = None, []
         counts = close.sum(axis=1)
+        members = np.concatenate(pieces)
+        starts = np.cumsum([0] + [len(p) for p in pieces[:-1]])
+        member_ground = ground[members]
+        tolerance = params.circle_max_error_mm + params.circle_error_per_mm * np.hypot(*member_ground.T)
+
+        def pieces_on(centre: np.ndarray) -> np.ndarray:
+            """Per piece: all its points on the circle about centre (one vectorised pass)."""
+            error = np.abs(np.hypot(*(member_ground - centre).T) - self.radius_mm)
+            return np.logical_and.reduceat(error <= tolerance, starts)
+
         for vote in np.argsort(-counts, kind="stable"):
             if counts[vote] < len(best_support):
                 break  # fewer agreeing votes than the best has supporting pieces
             centre = votes_array[close[vote]].mean(axis=0)
-            support = sorted({int(sources_array[j]) for j in np.flatnonzero(close[vote])})
-            support = [k for k in support if self._points_on_circle(ground[pieces[k]], centre)]
+            on = pieces_on(centre)
+            support = sorted({int(k) for k in sources_array[close[vote]] if on[k]})
             if len(support) > len(best_support) or (
                     len(support) == len(best_support) and best is not None
                     and sum(len(pieces[k]) for k in support) > sum(len(pieces[k]) for k in best_support)):
@@ -658,8 +667,8 @@ class LineFinder:
         if best is None or not best_support or (
                 len(best_support) == 1 and best_support[0] >= len(circle_parts)):
             return None  # a single straight piece is no circle
-        extra = [k for k in range(len(pieces)) if k not in best_support
-                 and self._points_on_circle(ground[pieces[k]], best)]
+        on = pieces_on(best)
+        extra = [k for k in range(len(pieces)) if k not in best_support and on[k]]
         used = np.concatenate([pieces[k] for k in (*best_support, *extra)])
         fit = fit_center_circle(ground[used], self.radius_mm, params)
         if fit is None:
