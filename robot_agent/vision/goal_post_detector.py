@@ -88,9 +88,9 @@ class GoalPostDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True
             raise ValueError("covariance_floor_mm must be within 0..1000")
 
 
-_WIDTH_PROBE_SAMPLES = 41  # pixels read across the bar per width probe
+_WIDTH_PROBE_SAMPLES = 31  # pixels read across the bar per width probe
 _VERTICAL_SAMPLES = 24  # pixels read along the post above the foot
-_BOTTOM_PROBES = 12  # width probes looking for the bar's bottom above the scanned foot
+_BOTTOM_PROBES = 8  # width probes looking for the bar's bottom above the scanned foot
 
 
 class GoalPostDetector:
@@ -171,8 +171,13 @@ class GoalPostDetector:
         whether the way down was white and the foot is in the image."""
         p = self.params
         k = camera.intrinsics
-        steps = np.arange(int(math.hypot(k.width_px, k.height_px)) + 1, dtype=float)
         down = down_directions_px(camera, candidates)
+        # As many steps as the longest way out of the image (the diagonal at most).
+        with np.errstate(divide="ignore", invalid="ignore"):
+            limits = np.where(down > 1e-9, (np.array([k.width_px, k.height_px]) - candidates)
+                              / down, np.where(down < -1e-9, (candidates + 1.0) / -down, np.inf))
+        longest = float(np.max(np.min(limits, axis=1), initial=1.0))
+        steps = np.arange(int(min(longest, math.hypot(k.width_px, k.height_px))) + 2, dtype=float)
         points = candidates[:, None, :] + steps[None, :, None] * down[:, None, :]  # (K, T, 2)
         colours, inside = read_pixels(image_bgr, points)
         classes = pixels.classify(colours)
