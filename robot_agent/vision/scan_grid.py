@@ -208,23 +208,21 @@ def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = Non
     line = np.repeat(np.arange(len(counts)), counts)
     index_in_line = np.arange(line_start[-1]) - line_start[line]
     step = (end - start) / np.maximum(span, 1e-9)[:, None] * params.sample_step_px
-    pixels = start[line] + index_in_line[:, None] * step[line]
-    u = np.clip(np.rint(pixels[:, 0]), 0, k.width_px - 1).astype(np.int32)
-    v = np.clip(np.rint(pixels[:, 1]), 0, k.height_px - 1).astype(np.int32)
-    return ScanGrid(u, v, line_start, kind, line_angle, ground_points(camera, u, v),
+    pixels = np.rint(start[line] + index_in_line[:, None] * step[line])
+    np.clip(pixels, 0.0, (k.width_px - 1.0, k.height_px - 1.0), out=pixels)
+    u, v = pixels.T.astype(np.int32)
+    return ScanGrid(u, v, line_start, kind, line_angle, ground_points(camera, pixels),
                     k.width_px, k.height_px)
 
 
-def ground_points(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
-    """(N, 2) ground point (camera model frame) of each pixel, NaN where its ray does not
-    go down to the ground."""
-    homography = camera.ground_to_image_homography()
-    inverse = np.linalg.inv(homography)
-    pixels = np.column_stack([u_px, v_px, np.ones(len(u_px))])
-    ground = pixels @ inverse.T
+def ground_points(camera: CameraModel, pixels_px: np.ndarray) -> np.ndarray:
+    """(N, 2) ground point (camera model frame) of each pixel (N, 2), NaN where its ray
+    does not go down to the ground."""
+    inverse = np.linalg.inv(camera.ground_to_image_homography())
+    ground = pixels_px @ inverse[:, :2].T + inverse[:, 2]
     horizon = camera.horizon_line()
-    below = (horizon.signed_distance_px(pixels[:, :2]) > 0.0) if horizon is not None \
-        else np.full(len(u_px), camera.camera_to_field[2, 0] < 0.0)
+    below = (horizon.signed_distance_px(pixels_px) > 0.0) if horizon is not None \
+        else np.full(len(pixels_px), camera.camera_to_field[2, 0] < 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         points = ground[:, :2] / ground[:, 2:3]
     points[~below] = np.nan
