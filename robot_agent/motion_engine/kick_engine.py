@@ -66,6 +66,31 @@ def _lerp(a: float, b: float, u: float) -> float:
     return a + (b - a) * u
 
 
+def _pitch_joints(kicking: int) -> slice:
+    """HipPitch, KneePitch, AnklePitch of the kicking leg."""
+    return slice(nao.LEG_START[kicking] + 2, nao.LEG_START[kicking] + 5)
+
+
+def _contact_ticks(back: np.ndarray, hit: np.ndarray, step: float, kicking: int) -> int:
+    """Ticks of the swing: the pitch joint with the longest way at ``step`` rad/tick."""
+    pitch = _pitch_joints(kicking)
+    return max(2, math.ceil(float(np.max(np.abs(hit[pitch] - back[pitch]))) / step - 1e-9))
+
+
+def _swing(back: np.ndarray, hit: np.ndarray, step: float, kicking: int, contact_ticks: int,
+           tick: int) -> np.ndarray:
+    """The strike's joints at ``tick``: the kicking leg's pitch joints ``step`` rad/tick
+    each, started so that they reach ``hit`` together at ``contact_ticks`` and going on
+    the same way after it (within the joint limits); the others linear back -> hit."""
+    joints = back + (hit - back) * min(1.0, tick / contact_ticks)
+    pitch = _pitch_joints(kicking)
+    way = hit[pitch] - back[pitch]
+    left = np.minimum(np.abs(way), step * (contact_ticks - tick))  # negative: past it
+    joints[pitch] = np.clip(hit[pitch] - np.sign(way) * left, nao.JOINT_MIN[pitch],
+                            nao.JOINT_MAX[pitch])
+    return joints
+
+
 @dataclass(frozen=True)
 class KickPlan:
     """The kick as planned at the start of the prepare phase (robot frame, m, rad)."""
@@ -76,13 +101,19 @@ class KickPlan:
     requested_direction: float  # ball -> target
     ball: tuple[float, float]
     foot_yaw: float
-    prepare_ankle: tuple[float, float]  # kicking ankle before the strike
-    end_ankle: tuple[float, float]  # after the follow-through
-    strike_speed: float  # m/s of the contact point at the ball
-    ball_fraction: float  # share of the strike path before the ball centre
+    prepare_ankle: tuple[float, float]  # kicking ankle at the back-swing
+    end_foot: tuple[float, float, float, float, float]  # kicking sole after the follow-
+    # through: x, y, z, yaw, pitch
+    strike_speed: float  # m/s of the contact point at the ball (at most the leg's top speed)
+    joint_step: float  # rad per tick of the swinging pitch joints
+    contact_ticks: int  # strike ticks from the back-swing to the contact pose
     strike_ticks: int  # the strike itself; then the end pose is held
     execute_ticks: int  # strike and hold
     clipped: bool  # the reach box moved the strike off the ball's line or halved it
+    # The strike's joint poses (26 angles each): back-swing, contact point at the ball
+    # centre.
+    back_joints: tuple[float, ...]
+    contact_joints: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -142,7 +173,6 @@ class KickEngine:
         self.phase = LEAN
         self._tick = 0
         self.plan = None
-        self._contact_done = False
         self._joints = self.stand_joints.tolist()
         # The standing foot is chosen now; the plan at prepare confirms it (or the ball moved).
         self.kicking_side = self._kind_and_side(self._ball_or_default(ball))[2]
@@ -192,16 +222,75 @@ class KickEngine:
         # The strike stays on the line through the ball: a start or end outside the reach
         # box is moved along the line (shorter run-up or follow-through) if that helps.
         prepare_c, clip_a = self._on_line(kicking, standing, along, -p.prepare_distance)
-        end_c, clip_b = self._on_line(kicking, standing, along, p.follow_through)
-        path = math.hypot(end_c[0] - prepare_c[0], end_c[1] - prepare_c[1])
-        # Smoothstep progress along the path: the peak speed, 1.5 path / duration, in the
-        # middle of the strike (near the ball), is the strike speed.
-        ticks = max(3, round(1.5 * path / self.strike_speed / self.dt))
+        contact_c, clip_b = self._reach(kicking, standing, along(0.0))
+        # The strike is a joint-space swing (hip flexing, knee extending), not a Cartesian
+        # line: the IK's straight line is capped by the joint speeds far below what the leg
+        # reaches swinging freely. Each pitch joint of the kicking leg moves at the strike
+        # joint speed and starts so that all reach the contact pose together, at full speed
+        # (the servos lag: they still are at the ball), and go on for the follow-through;
+        # the other joints move linearly over the same time.
+        saved = self._joints
+        back = self._lean_pose(kind, (*prepare_c, p.back_swing_height, yaw,
+                                      p.back_swing_pitch), kicking)
+        hit = self._lean_pose(kind, (*contact_c, p.strike_height, yaw, 0.0), kicking)
+        self._joints = saved
+        step = p.strike_joint_speed * self.dt
+        top_speed = self._contact_speed(back, hit, step, direction, kind, kicking)
+        if self.strike_speed < top_speed:  # a softer kick: slower joints
+            step *= self.strike_speed / top_speed
+        speed = min(self.strike_speed, top_speed)
+        contact_ticks = _contact_ticks(back, hit, step, kicking)
+        follow_ticks = max(2, round(p.follow_through / speed / self.dt))
+        strike = contact_ticks + follow_ticks
+        end = _swing(back, hit, step, kicking, contact_ticks, strike)
         hold = self._ticks(EXECUTE_HOLD_S)
-        before = math.hypot(ball[0] - cx - prepare_c[0], ball[1] - cy - prepare_c[1])
-        fraction = min(1.0, before / path) if path > 1e-9 else 1.0
-        return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c, end_c,
-                        self.strike_speed, fraction, ticks, ticks + hold, clip_a or clip_b)
+        return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c,
+                        self._sole(end, kicking), speed, step, contact_ticks, strike,
+                        strike + hold, clip_a or clip_b, tuple(back.tolist()),
+                        tuple(hit.tolist()))
+
+    def _lean_pose(self, kind: str, foot: tuple[float, float, float, float, float],
+                   kicking: int) -> np.ndarray:
+        """The joints with the lean complete and the kicking foot at ``foot``."""
+        com, height, roll, weight = self._lean(kind, kicking, 1.0)
+        for _ in range(2):  # the CoM estimate from the pose itself
+            joints, _ = self._solve(com, height, roll, foot, kicking, weight)
+        return np.array(joints)
+
+    def _contact_speed(self, back: np.ndarray, hit: np.ndarray, step: float,
+                       direction: float, kind: str, kicking: int) -> float:
+        """m/s of the contact point along the kick direction over the last tick before the
+        contact pose, the joints swinging from ``back`` to ``hit`` at ``step`` rad/tick."""
+        ticks = _contact_ticks(back, hit, step, kicking)
+        a = self._contact_point(_swing(back, hit, step, kicking, ticks, ticks - 1), kind,
+                                kicking)
+        b = self._contact_point(hit, kind, kicking)
+        return float((b[0] - a[0]) * math.cos(direction)
+                     + (b[1] - a[1]) * math.sin(direction)) / self.dt
+
+    @staticmethod
+    def _kicking_foot(joints: np.ndarray, kicking: int) -> tuple[np.ndarray, np.ndarray]:
+        """The kicking foot's rotation and ankle seen from the standing ankle (its foot's
+        frame, m)."""
+        rot, ankle = kin.leg_forward(kicking, joints[nao.LEG_START[kicking]:
+                                                     nao.LEG_START[kicking] + 6])
+        standing = 1 - kicking
+        s_rot, s_ankle = kin.leg_forward(standing, joints[nao.LEG_START[standing]:
+                                                          nao.LEG_START[standing] + 6])
+        return s_rot.T @ rot, s_rot.T @ (ankle - s_ankle)
+
+    def _contact_point(self, joints: np.ndarray, kind: str, kicking: int) -> np.ndarray:
+        """The contact point seen from the standing ankle (its foot's frame, m)."""
+        rot, ankle = self._kicking_foot(joints, kicking)
+        return ankle + rot @ np.array([*self._contact(kind, kicking), 0.0])
+
+    def _sole(self, joints: np.ndarray, kicking: int) -> tuple[float, float, float, float,
+                                                                float]:
+        """The kicking sole as (x, y, z, yaw, pitch), robot frame, for ``joints``."""
+        rot, ankle = self._kicking_foot(joints, kicking)
+        standing = self.stand_feet[1 - kicking]
+        return (standing[0] + float(ankle[0]), standing[1] + float(ankle[1]), float(ankle[2]),
+                math.atan2(rot[1, 0], rot[0, 0]), -math.asin(min(1.0, max(-1.0, rot[2, 0]))))
 
     def _on_line(self, kicking: int, standing: tuple[float, float], along,
                  distance: float) -> tuple[tuple[float, float], bool]:
@@ -224,7 +313,7 @@ class KickEngine:
                ankle: tuple[float, float]) -> tuple[tuple[float, float], bool]:
         p = self.params
         sign = 1.0 if kicking == nao.LEFT else -1.0
-        x = min(max(ankle[0], standing[0] - 0.04), standing[0] + p.max_reach_x)
+        x = min(max(ankle[0], standing[0] - p.max_reach_back), standing[0] + p.max_reach_x)
         lateral = sign * (ankle[1] - standing[1])
         lateral = min(max(lateral, p.min_foot_distance), p.max_reach_y)
         out = (x, standing[1] + sign * lateral)
@@ -259,61 +348,62 @@ class KickEngine:
         u = self._tick / phase_ticks[self.phase]
         return self._pose(u)
 
-    def _pose(self, u: float) -> KickFrame:
+    def _lean(self, kind: str, kicking: int, lean: float) -> tuple[tuple[float, float], float,
+                                                                   float, float]:
+        """CoM (robot frame), CoM height, body roll and the left leg's IK weight for a
+        share ``lean`` of the lean onto the standing foot."""
         p = self.params
-        kicking = self.kicking_side
         standing = 1 - kicking
-        stand_k = self.stand_feet[kicking]
         stand_s = self.stand_feet[standing]
         inward = -1.0 if standing == nao.LEFT else 1.0  # towards the kicking foot
         com_lean = (stand_s[0] + p.com_offset_x, stand_s[1] + inward * p.com_offset_y)
-        kind = self.plan.kind if self.plan is not None else "front"
         roll_lean = (p.lean_roll_side if kind == "side" else p.lean_roll_front) * (
             -1.0 if standing == nao.LEFT else 1.0)
+        weight = 0.5 + (0.5 if standing == nao.LEFT else -0.5) * lean
+        return ((com_lean[0] * lean, com_lean[1] * lean), self.zh - p.com_height_drop * lean,
+                roll_lean * lean, weight)
+
+    def _pose(self, u: float) -> KickFrame:
+        p = self.params
+        kicking = self.kicking_side
+        stand_k = self.stand_feet[kicking]
         lean = 1.0
         if self.phase == LEAN:
             lean = _smooth(u)
         elif self.phase == LEAN_BACK:
             lean = 1.0 - _smooth(u)
-        com = (com_lean[0] * lean, com_lean[1] * lean)
-        roll = roll_lean * lean
-        height = self.zh - p.com_height_drop * lean
-        foot = (stand_k[0], stand_k[1], 0.0, 0.0)  # x, y, z, yaw of the kicking sole
+        kind = self.plan.kind if self.plan is not None else "front"
+        com, height, roll, weight = self._lean(kind, kicking, lean)
+        foot = (stand_k[0], stand_k[1], 0.0, 0.0, 0.0)  # kicking sole x, y, z, yaw, pitch
         contact = False
         plan = self.plan
-        if plan is not None and self.phase in (PREPARE, EXECUTE, PREPARE_BACK):
+        if plan is not None and self.phase == EXECUTE:
+            joints = _swing(np.array(plan.back_joints), np.array(plan.contact_joints),
+                            plan.joint_step, kicking, plan.contact_ticks,
+                            min(self._tick, plan.strike_ticks)).tolist()
+            contact = self._tick == plan.contact_ticks
+            self._joints = joints
+            return self._frame(joints, com, contact, False, True)
+        if plan is not None and self.phase in (PREPARE, PREPARE_BACK):
             if self.phase == PREPARE:
                 # Around the ball, which may touch the toes: back before sideways (front
-                # kicks), sideways before forwards (side kicks); up all the while.
-                first, second = _smooth(u / 0.5), _smooth((u - 0.35) / 0.5)
+                # kicks), sideways before forwards (side kicks); just off the floor at
+                # first (a leg lifting its foot pushes the toes forward), then up.
+                first, second = _smooth(u / 0.4), _smooth((u - 0.35) / 0.5)
                 move_x, move_y = (second, first) if plan.prepare_ankle[0] > stand_k[0] \
                     else (first, second)
-                if u < 0.6:
-                    z = p.lift_height * _smooth(u / 0.4)
-                else:
-                    z = _lerp(p.lift_height, p.strike_height, _smooth((u - 0.6) / 0.4))
+                back = _smooth((u - 0.6) / 0.4)
+                z = p.lift_height * (0.3 * _smooth(u / 0.15) + 0.7 * _smooth((u - 0.2) / 0.3)) \
+                    if u < 0.6 else _lerp(p.lift_height, p.back_swing_height, back)
                 foot = (_lerp(stand_k[0], plan.prepare_ankle[0], move_x),
                         _lerp(stand_k[1], plan.prepare_ankle[1], move_y), z,
-                        plan.foot_yaw * move_y)
-            elif self.phase == EXECUTE:
-                # Level up to the ball, then rising to the lift height: an outstretched leg
-                # that sank would stamp the foot on the floor.
-                f = _smooth(self._tick / plan.strike_ticks)
-                rise = (f - plan.ball_fraction) / (1.0 - plan.ball_fraction) \
-                    if plan.ball_fraction < 1.0 else 0.0
-                foot = (_lerp(plan.prepare_ankle[0], plan.end_ankle[0], f),
-                        _lerp(plan.prepare_ankle[1], plan.end_ankle[1], f),
-                        _lerp(p.strike_height, p.lift_height, _smooth(rise)), plan.foot_yaw)
-                if not self._contact_done and self._touches(plan, foot):
-                    contact = True
-                    self._contact_done = True
-            else:  # a pause up there (the servos catch up), back, then down
-                move = _smooth((u - 0.3) / 0.5)
-                z = p.lift_height * (1.0 - _smooth((u - 0.7) / 0.3))
-                foot = (_lerp(plan.end_ankle[0], stand_k[0], move),
-                        _lerp(plan.end_ankle[1], stand_k[1], move), z,
-                        plan.foot_yaw * (1.0 - move))
-        weight = 0.5 + (0.5 if standing == nao.LEFT else -0.5) * lean
+                        plan.foot_yaw * move_y, p.back_swing_pitch * back)
+            else:  # prepare back: up to the lift height and flat, back, then down
+                end_x, end_y, end_z, end_yaw, end_pitch = plan.end_foot
+                up, move = _smooth(u / 0.3), _smooth((u - 0.3) / 0.5)
+                z = _lerp(end_z, p.lift_height, up) * (1.0 - _smooth((u - 0.7) / 0.3))
+                foot = (_lerp(end_x, stand_k[0], move), _lerp(end_y, stand_k[1], move), z,
+                        end_yaw * (1.0 - move), end_pitch * (1.0 - up))
         joints, reachable = self._solve(com, height, roll, foot, kicking, weight)
         return self._frame(joints, com, contact, False, reachable)
 
@@ -324,19 +414,8 @@ class KickEngine:
         sign = 1.0 if kicking == nao.LEFT else -1.0  # the inner side is at -sign y
         return (SIDE_CONTACT_AHEAD_M, -sign * self.params.foot_contact_side)
 
-    def _touches(self, plan: KickPlan, foot: tuple[float, float, float, float]) -> bool:
-        """Whether the contact point has reached the ball's surface."""
-        p = self.params
-        contact = self._contact(plan.kind, plan.kicking_side)
-        c, s = math.cos(foot[3]), math.sin(foot[3])
-        cx = foot[0] + c * contact[0] - s * contact[1]
-        cy = foot[1] + s * contact[0] + c * contact[1]
-        ux, uy = math.cos(plan.direction), math.sin(plan.direction)
-        along = (cx - plan.ball[0]) * ux + (cy - plan.ball[1]) * uy
-        return along >= -p.ball_radius
-
     def _solve(self, com: tuple[float, float], height: float, roll: float,
-               foot: tuple[float, float, float, float], kicking: int,
+               foot: tuple[float, float, float, float, float], kicking: int,
                left_weight: float) -> tuple[list[float], bool]:
         cl = kin.center_of_mass_list(self._joints)
 
@@ -348,11 +427,11 @@ class KickEngine:
             out = []
             for side in (nao.LEFT, nao.RIGHT):
                 if side == kicking:
-                    x, y, z, yaw = foot
+                    x, y, z, yaw, pitch = foot
                 else:
                     x, y = self.stand_feet[side]
-                    z = yaw = 0.0
-                rot_w = kin.rpy_tuple(0.0, 0.0, yaw)
+                    z = yaw = pitch = 0.0
+                rot_w = kin.rpy_tuple(0.0, pitch, yaw)
                 d = (x - torso[0], y - torso[1], z + nao.FOOT_HEIGHT - torso[2])
                 out.append((kin._mtm(body, rot_w), kin._mtv(body, d)))
             return out

@@ -249,6 +249,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     com_height_drop: float  # m, CoM lowered while standing on one leg (reach)
     lift_height: float  # m, kicking sole above the floor while preparing
     strike_height: float  # m, kicking sole above the floor when it hits the ball
+    back_swing_height: float  # m, kicking sole above the floor at the back-swing
+    back_swing_pitch: float  # rad, kicking foot's toes down at the back-swing
     prepare_distance: float  # m, foot contact point to ball centre before the strike
     follow_through: float  # m, strike continues this far past the ball centre
     foot_contact_front: float  # m, front kick: contact point ahead of the ankle
@@ -259,10 +261,12 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     side_angle_max: float  # rad
     max_reach_x: float  # m, kicking ankle at most this far ahead of the standing ankle
     max_reach_y: float  # m, and at most this far sideways (kick side) or inwards
+    max_reach_back: float  # m, and at most this far behind it (back-swing)
     min_foot_distance: float  # m, kicking ankle never closer than this to the standing one
     leg_joint_hardness: float  # 0..1
     default_strike_speed: float  # m/s, strike speed when none is requested
     max_strike_speed: float  # m/s
+    strike_joint_speed: float  # rad/s, the fastest leg joint's speed in the strike
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -278,6 +282,9 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 <= self.strike_height <= 0.08, "strikeHeight", "in [0, 0.08] m")
         _check(self.strike_height <= self.lift_height <= 0.1, "liftHeight",
                "in [strikeHeight, 0.1] m")
+        _check(0.0 <= self.back_swing_height <= 0.1, "backSwingHeight", "in [0, 0.1] m")
+        _check(0.0 <= self.back_swing_pitch <= 1.0, "backSwingPitch", "in [0, 1] rad")
+        _check(0.0 <= self.max_reach_back <= 0.12, "maxReachBack", "in [0, 0.12] m")
         _check(0.02 <= self.prepare_distance <= 0.2, "prepareDistance", "in [0.02, 0.2] m")
         _check(0.0 <= self.follow_through <= 0.15, "followThrough", "in [0, 0.15] m")
         _check(0.0 <= self.foot_contact_front <= 0.1, "footContactFront", "in [0, 0.1] m")
@@ -292,6 +299,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 <= self.leg_joint_hardness <= 1.0, "legJointHardness", "in [0, 1]")
         _check(0.0 < self.default_strike_speed <= self.max_strike_speed <= 5.0,
                "defaultStrikeSpeed/maxStrikeSpeed", "0 < default <= max <= 5 m/s")
+        _check(0.5 <= self.strike_joint_speed <= 7.0, "strikeJointSpeed",
+               "in [0.5, 7] rad/s (servo top speeds: pitch 6.4, roll 4.2 rad/s)")
 
 
 # --------------------------------------------------------------------------- loading
