@@ -109,7 +109,7 @@ class KickPlan:
     contact_ticks: int  # strike ticks from the back-swing to the contact pose
     strike_ticks: int  # the strike itself; then the end pose is held
     execute_ticks: int  # strike and hold
-    clipped: bool  # the reach box moved the strike off the ball's line or halved it
+    clipped: bool  # the reach box moved the contact pose off the ball
     # The strike's joint poses (26 angles each): back-swing, contact point at the ball
     # centre.
     back_joints: tuple[float, ...]
@@ -219,10 +219,10 @@ class KickEngine:
         def along(distance: float) -> tuple[float, float]:
             return (ball[0] + ux * distance - cx, ball[1] + uy * distance - cy)
 
-        # The strike stays on the line through the ball: a start or end outside the reach
-        # box is moved along the line (shorter run-up or follow-through) if that helps.
-        prepare_c, clip_a = self._on_line(kicking, standing, along, -p.prepare_distance)
-        contact_c, clip_b = self._reach(kicking, standing, along(0.0))
+        # The back-swing lies back along the kick's line, moved into the reach box (the
+        # swing is no line anyway; the foot's yaw sets the direction).
+        prepare_c = self._reach(kicking, standing, along(-p.prepare_distance))[0]
+        contact_c, clipped = self._reach(kicking, standing, along(0.0))
         # The strike is a joint-space swing (hip flexing, knee extending), not a Cartesian
         # line: the IK's straight line is capped by the joint speeds far below what the leg
         # reaches swinging freely. Each pitch joint of the kicking leg moves at the strike
@@ -246,7 +246,7 @@ class KickEngine:
         hold = self._ticks(EXECUTE_HOLD_S)
         return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c,
                         self._sole(end, kicking), speed, step, contact_ticks, strike,
-                        strike + hold, clip_a or clip_b, tuple(back.tolist()),
+                        strike + hold, clipped, tuple(back.tolist()),
                         tuple(hit.tolist()))
 
     def _lean_pose(self, kind: str, foot: tuple[float, float, float, float, float],
@@ -291,23 +291,6 @@ class KickEngine:
         standing = self.stand_feet[1 - kicking]
         return (standing[0] + float(ankle[0]), standing[1] + float(ankle[1]), float(ankle[2]),
                 math.atan2(rot[1, 0], rot[0, 0]), -math.asin(min(1.0, max(-1.0, rot[2, 0]))))
-
-    def _on_line(self, kicking: int, standing: tuple[float, float], along,
-                 distance: float) -> tuple[tuple[float, float], bool]:
-        point, clipped = self._reach(kicking, standing, along(distance))
-        if not clipped:
-            return point, False
-        lo, hi = 0.0, 1.0  # share of the distance that still fits
-        if self._reach(kicking, standing, along(0.0))[1]:
-            return point, True  # even the ball's own position is out of reach
-        for _ in range(30):
-            mid = (lo + hi) / 2.0
-            if self._reach(kicking, standing, along(distance * mid))[1]:
-                hi = mid
-            else:
-                lo = mid
-        shortened = self._reach(kicking, standing, along(distance * lo))[0]
-        return shortened, lo < 0.5  # a lot shorter: report it
 
     def _reach(self, kicking: int, standing: tuple[float, float],
                ankle: tuple[float, float]) -> tuple[tuple[float, float], bool]:

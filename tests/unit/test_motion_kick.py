@@ -99,32 +99,71 @@ def test_the_ball_is_read_at_the_start_of_prepare_only():
     assert frame.phase == PREPARE and frame.plan.ball == pytest.approx((0.16, 0.04))
 
 
-def test_the_strike_is_a_straight_line_through_the_ball():
-    engine = _engine()
-    frames = _play(engine, (3.0, 0.5), (0.15, 0.07))
+FOOT_CORNERS = np.array([[x, y, z] for x in (0.1, -0.05) for y in (0.05, -0.05)
+                         for z in (-nao.FOOT_HEIGHT, -nao.FOOT_HEIGHT + 0.02)])
+
+
+def _kicking_foot(frame):
+    """The kicking foot's rotation and ankle seen from the standing ankle (m)."""
+    side = frame.plan.kicking_side
+    standing = 1 - side
+    rot, ankle = kin.leg_forward(side, frame.joints[nao.LEG_START[side]:nao.LEG_START[side] + 6])
+    s_rot, s_ankle = kin.leg_forward(standing, frame.joints[nao.LEG_START[standing]:
+                                                          nao.LEG_START[standing] + 6])
+    return s_rot.T @ rot, s_rot.T @ (ankle - s_ankle)
+
+
+def _contact_point(frame):
+    """The front kick's contact point (robot frame, m; z above the standing sole)."""
+    rot, ankle = _kicking_foot(frame)
+    point = ankle + rot @ np.array([KICK.foot_contact_front, 0.0, 0.0])
+    return point + np.array([*FEET[1 - frame.plan.kicking_side], 0.0])
+
+
+@pytest.mark.parametrize("ball, target", [((0.15, 0.05), (3.15, 0.05)),
+                                          ((0.16, 0.05), (3.0, -1.0)),
+                                          ((0.16, -0.05), (3.0, 0.5))])
+def test_the_strike_swings_the_pitch_joints_at_full_speed_into_the_ball(ball, target):
+    frames = _play(_engine(), target, ball)
     plan = frames[-1].plan
     assert not plan.clipped
     execute = [f for f in frames if f.phase == EXECUTE]
-    side = plan.kicking_side
-    points = []
-    for f in execute:
-        rot, ankle = kin.leg_forward(side, f.joints[nao.LEG_START[side]:nao.LEG_START[side] + 6])
-        standing = 1 - side
-        s_rot, s_ankle = kin.leg_forward(standing, f.joints[nao.LEG_START[standing]:
-                                                          nao.LEG_START[standing] + 6])
-        rel = s_rot.T @ (ankle - s_ankle)  # kicking ankle seen from the standing ankle
-        points.append(rel[:2] + FEET[standing])
-    points = np.array(points)
+    hit = execute[plan.contact_ticks - 1]
+    assert hit.contact and hit.joints == pytest.approx(plan.contact_joints)
+    # The contact point on the ball centre, the foot turned to the kick direction.
+    point = _contact_point(hit)
+    assert point[:2] == pytest.approx(ball, abs=0.002)
+    assert point[2] == pytest.approx(KICK.strike_height, abs=0.002)
+    # HipPitch, KneePitch and AnklePitch all at the strike joint speed at the ball and on
+    # past it (the servos lag), each in the direction it came from.
+    pitch = slice(nao.LEG_START[plan.kicking_side] + 2, nao.LEG_START[plan.kicking_side] + 5)
+    before = execute[plan.contact_ticks - 2].joints[pitch]
+    after = execute[plan.contact_ticks].joints[pitch]
+    step = KICK.strike_joint_speed * 0.01
+    assert np.abs(hit.joints[pitch] - before) == pytest.approx([step] * 3, abs=1e-9)
+    assert np.sign(after - hit.joints[pitch]) == pytest.approx(np.sign(hit.joints[pitch] - before))
+    # Fast forward along the kick direction at the ball, far above what a Cartesian line
+    # through the IK reached (about 1 m/s).
     direction = np.array([math.cos(plan.direction), math.sin(plan.direction)])
-    span = points[-1] - points[0]
-    assert span @ direction == pytest.approx(np.linalg.norm(span), rel=0.02)  # along the kick
-    normal = np.array([-direction[1], direction[0]])
-    assert np.max(np.abs((points - points[0]) @ normal)) < 0.003  # straight
-    # The contact point's line goes through the ball centre.
-    contact = np.array([KICK.foot_contact_front, 0.0])
-    c, s = np.cos(plan.foot_yaw), np.sin(plan.foot_yaw)
-    tip = points[-1] + np.array([[c, -s], [s, c]]) @ contact
-    assert abs((tip - np.array(plan.ball)) @ normal) < 0.003
+    speed = (point[:2] - _contact_point(execute[plan.contact_ticks - 2])[:2]) @ direction / 0.01
+    assert speed == pytest.approx(plan.strike_speed, rel=1e-6)
+    assert speed > 1.3
+    # The swinging foot never touches the floor before the ball.
+    for f in execute[:plan.contact_ticks]:
+        rot, ankle = _kicking_foot(f)
+        assert np.min((FOOT_CORNERS @ rot.T + ankle)[:, 2]) + nao.FOOT_HEIGHT > 0.005
+
+
+def test_a_softer_kick_swings_slower():
+    engine = _engine()
+    hard = _play(engine, (3.15, 0.05), (0.15, 0.05))[-1].plan
+    engine.start((3.15, 0.05), strike_speed=0.8)
+    frame = engine.tick((0.15, 0.05))
+    while frame.plan is None:
+        frame = engine.tick((0.15, 0.05))
+    soft = frame.plan
+    assert soft.strike_speed == pytest.approx(0.8, rel=0.05)
+    assert soft.joint_step < hard.joint_step and soft.contact_ticks > hard.contact_ticks
 
 
 def _kicking_ankle(frame, side=None):
@@ -146,7 +185,8 @@ def test_the_strike_end_is_held_before_the_foot_comes_back():
     assert len(execute) == plan.execute_ticks > plan.strike_ticks
     held = np.array([_kicking_ankle(f) for f in execute[plan.strike_ticks - 1:]])
     assert np.ptp(held, axis=0).max() < 1e-6  # the end pose, unchanged while held
-    assert held[0][:2] == pytest.approx(plan.end_ankle, abs=0.002)
+    assert held[0] == pytest.approx(plan.end_foot[:3], abs=0.002)
+    assert held[0][0] > _kicking_ankle(execute[plan.contact_ticks - 1])[0] + 0.02  # past it
 
 
 def test_the_foot_goes_back_before_the_strike_and_returns_from_up_high():
@@ -154,12 +194,14 @@ def test_the_foot_goes_back_before_the_strike_and_returns_from_up_high():
     start = _kicking_ankle(frames[0], frames[-1].plan.kicking_side)
     prepare = [_kicking_ankle(f) for f in frames if f.phase == PREPARE]
     assert max(p[0] for p in prepare) <= start[0] + 1e-3  # never towards the ball
+    assert prepare[-1][0] < start[0] - 0.03  # a back-swing
+    assert prepare[-1][2] == pytest.approx(KICK.back_swing_height, abs=0.002)
     execute = [_kicking_ankle(f) for f in frames if f.phase == EXECUTE]
-    assert execute[-1][2] == pytest.approx(execute[0][2] + KICK.lift_height - KICK.strike_height,
-                                           abs=0.002)  # the follow-through rises
+    assert execute[-1][2] > KICK.strike_height + 0.01  # the follow-through rises
     back = [_kicking_ankle(f) for f in frames if f.phase == PREPARE_BACK]
     first = np.array(back[: len(back) * 3 // 10])
-    assert np.ptp(first, axis=0).max() < 0.002  # waits up there, off the ball
+    assert np.ptp(first[:, :2], axis=0).max() < 0.002  # up first, off the ball
+    assert first[-1][2] == pytest.approx(KICK.lift_height, abs=0.005)
 
 
 def test_a_ball_too_close_to_the_standing_foot_is_reported_as_clipped():
