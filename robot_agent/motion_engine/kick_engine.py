@@ -66,28 +66,29 @@ def _lerp(a: float, b: float, u: float) -> float:
     return a + (b - a) * u
 
 
-def _pitch_joints(kicking: int) -> slice:
-    """HipPitch, KneePitch, AnklePitch of the kicking leg."""
-    return slice(nao.LEG_START[kicking] + 2, nao.LEG_START[kicking] + 5)
+def _swing_joints(kind: str, kicking: int) -> np.ndarray:
+    """The kicking leg's joints that swing at full speed: front kicks HipPitch, KneePitch
+    and AnklePitch (forwards), side kicks HipRoll and AnkleRoll (sideways)."""
+    start = nao.LEG_START[kicking]
+    return np.array([start + 2, start + 3, start + 4] if kind == "front"
+                    else [start + 1, start + 5])
 
 
-def _contact_ticks(back: np.ndarray, hit: np.ndarray, step: float, kicking: int) -> int:
-    """Ticks of the swing: the pitch joint with the longest way at ``step`` rad/tick."""
-    pitch = _pitch_joints(kicking)
-    return max(2, math.ceil(float(np.max(np.abs(hit[pitch] - back[pitch]))) / step - 1e-9))
+def _contact_ticks(back: np.ndarray, hit: np.ndarray, step: float, swing: np.ndarray) -> int:
+    """Ticks of the swing: the swinging joint with the longest way at ``step`` rad/tick."""
+    return max(2, math.ceil(float(np.max(np.abs(hit[swing] - back[swing]))) / step - 1e-9))
 
 
-def _swing(back: np.ndarray, hit: np.ndarray, step: float, kicking: int, contact_ticks: int,
-           tick: int) -> np.ndarray:
-    """The strike's joints at ``tick``: the kicking leg's pitch joints ``step`` rad/tick
-    each, started so that they reach ``hit`` together at ``contact_ticks`` and going on
-    the same way after it (within the joint limits); the others linear back -> hit."""
+def _swing(back: np.ndarray, hit: np.ndarray, step: float, swing: np.ndarray,
+           contact_ticks: int, tick: int) -> np.ndarray:
+    """The strike's joints at ``tick``: the ``swing`` joints ``step`` rad/tick each,
+    started so that they reach ``hit`` together at ``contact_ticks`` and going on the same
+    way after it (within the joint limits); the others linear back -> hit."""
     joints = back + (hit - back) * min(1.0, tick / contact_ticks)
-    pitch = _pitch_joints(kicking)
-    way = hit[pitch] - back[pitch]
+    way = hit[swing] - back[swing]
     left = np.minimum(np.abs(way), step * (contact_ticks - tick))  # negative: past it
-    joints[pitch] = np.clip(hit[pitch] - np.sign(way) * left, nao.JOINT_MIN[pitch],
-                            nao.JOINT_MAX[pitch])
+    joints[swing] = np.clip(hit[swing] - np.sign(way) * left, nao.JOINT_MIN[swing],
+                            nao.JOINT_MAX[swing])
     return joints
 
 
@@ -234,15 +235,16 @@ class KickEngine:
                                       p.back_swing_pitch), kicking)
         hit = self._lean_pose(kind, (*contact_c, p.strike_height, yaw, 0.0), kicking)
         self._joints = saved
-        step = p.strike_joint_speed * self.dt
+        swing = _swing_joints(kind, kicking)
+        step = (p.strike_joint_speed if kind == "front" else p.strike_roll_speed) * self.dt
         top_speed = self._contact_speed(back, hit, step, direction, kind, kicking)
         if self.strike_speed < top_speed:  # a softer kick: slower joints
             step *= self.strike_speed / top_speed
         speed = min(self.strike_speed, top_speed)
-        contact_ticks = _contact_ticks(back, hit, step, kicking)
+        contact_ticks = _contact_ticks(back, hit, step, swing)
         follow_ticks = max(2, round(p.follow_through / speed / self.dt))
         strike = contact_ticks + follow_ticks
-        end = _swing(back, hit, step, kicking, contact_ticks, strike)
+        end = _swing(back, hit, step, swing, contact_ticks, strike)
         hold = self._ticks(EXECUTE_HOLD_S)
         return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c,
                         self._sole(end, kicking), speed, step, contact_ticks, strike,
@@ -261,8 +263,9 @@ class KickEngine:
                        direction: float, kind: str, kicking: int) -> float:
         """m/s of the contact point along the kick direction over the last tick before the
         contact pose, the joints swinging from ``back`` to ``hit`` at ``step`` rad/tick."""
-        ticks = _contact_ticks(back, hit, step, kicking)
-        a = self._contact_point(_swing(back, hit, step, kicking, ticks, ticks - 1), kind,
+        swing = _swing_joints(kind, kicking)
+        ticks = _contact_ticks(back, hit, step, swing)
+        a = self._contact_point(_swing(back, hit, step, swing, ticks, ticks - 1), kind,
                                 kicking)
         b = self._contact_point(hit, kind, kicking)
         return float((b[0] - a[0]) * math.cos(direction)
@@ -280,9 +283,12 @@ class KickEngine:
         return s_rot.T @ rot, s_rot.T @ (ankle - s_ankle)
 
     def _contact_point(self, joints: np.ndarray, kind: str, kicking: int) -> np.ndarray:
-        """The contact point seen from the standing ankle (its foot's frame, m)."""
+        """The contact point, at the ball centre's height when the sole is at the strike
+        height, seen from the standing ankle (its foot's frame, m)."""
         rot, ankle = self._kicking_foot(joints, kicking)
-        return ankle + rot @ np.array([*self._contact(kind, kicking), 0.0])
+        p = self.params
+        up = p.ball_radius - p.strike_height - nao.FOOT_HEIGHT  # from the ankle
+        return ankle + rot @ np.array([*self._contact(kind, kicking), up])
 
     def _sole(self, joints: np.ndarray, kicking: int) -> tuple[float, float, float, float,
                                                                 float]:
@@ -362,8 +368,8 @@ class KickEngine:
         plan = self.plan
         if plan is not None and self.phase == EXECUTE:
             joints = _swing(np.array(plan.back_joints), np.array(plan.contact_joints),
-                            plan.joint_step, kicking, plan.contact_ticks,
-                            min(self._tick, plan.strike_ticks)).tolist()
+                            plan.joint_step, _swing_joints(plan.kind, kicking),
+                            plan.contact_ticks, min(self._tick, plan.strike_ticks)).tolist()
             contact = self._tick == plan.contact_ticks
             self._joints = joints
             return self._frame(joints, com, contact, False, True)

@@ -246,7 +246,7 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     lean_roll_side: float  # rad, side kick
     com_offset_y: float  # m, CoM target inwards of the standing foot's ankle (lean)
     com_offset_x: float  # m, CoM target forward of the standing foot's ankle
-    com_height_drop: float  # m, CoM lowered while standing on one leg (reach)
+    com_height_drop: float  # m, CoM lowered while standing on one leg (reach; < 0: raised)
     lift_height: float  # m, kicking sole above the floor while preparing
     strike_height: float  # m, kicking sole above the floor when it hits the ball
     back_swing_height: float  # m, kicking sole above the floor at the back-swing
@@ -266,7 +266,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     leg_joint_hardness: float  # 0..1
     default_strike_speed: float  # m/s, strike speed when none is requested
     max_strike_speed: float  # m/s
-    strike_joint_speed: float  # rad/s, the fastest leg joint's speed in the strike
+    strike_joint_speed: float  # rad/s, the swinging pitch joints' speed (front kick strike)
+    strike_roll_speed: float  # rad/s, the swinging roll joints' speed (side kick strike)
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -274,7 +275,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         for key in ("lean_duration", "prepare_duration", "prepare_back_duration",
                     "lean_back_duration"):
             _check(0.05 <= getattr(self, key) <= 3.0, _camel(key), "in [0.05, 3] s")
-        _check(0.0 <= self.com_height_drop <= 0.05, "comHeightDrop", "in [0, 0.05] m")
+        _check(-0.03 <= self.com_height_drop <= 0.05, "comHeightDrop",
+               "in [-0.03, 0.05] m (negative: raised)")
         for key in ("lean_roll_front", "lean_roll_side"):
             _check(abs(getattr(self, key)) <= 0.3, _camel(key), "within 0.3 rad")
         _check(abs(self.com_offset_y) <= 0.03 and abs(self.com_offset_x) <= 0.04,
@@ -282,8 +284,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 <= self.strike_height <= 0.08, "strikeHeight", "in [0, 0.08] m")
         _check(self.strike_height <= self.lift_height <= 0.1, "liftHeight",
                "in [strikeHeight, 0.1] m")
-        _check(0.0 <= self.back_swing_height <= 0.1, "backSwingHeight", "in [0, 0.1] m")
-        _check(0.0 <= self.back_swing_pitch <= 1.0, "backSwingPitch", "in [0, 1] rad")
+        _check(0.0 <= self.back_swing_height <= 0.15, "backSwingHeight", "in [0, 0.15] m")
+        _check(0.0 <= self.back_swing_pitch <= 1.5, "backSwingPitch", "in [0, 1.5] rad")
         _check(0.0 <= self.max_reach_back <= 0.12, "maxReachBack", "in [0, 0.12] m")
         _check(0.02 <= self.prepare_distance <= 0.2, "prepareDistance", "in [0.02, 0.2] m")
         _check(0.0 <= self.follow_through <= 0.15, "followThrough", "in [0, 0.15] m")
@@ -300,7 +302,9 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 < self.default_strike_speed <= self.max_strike_speed <= 5.0,
                "defaultStrikeSpeed/maxStrikeSpeed", "0 < default <= max <= 5 m/s")
         _check(0.5 <= self.strike_joint_speed <= 7.0, "strikeJointSpeed",
-               "in [0.5, 7] rad/s (servo top speeds: pitch 6.4, roll 4.2 rad/s)")
+               "in [0.5, 7] rad/s (the pitch servos' top speed: 6.4 rad/s)")
+        _check(0.5 <= self.strike_roll_speed <= 4.5, "strikeRollSpeed",
+               "in [0.5, 4.5] rad/s (the roll servos' top speed: 4.2 rad/s)")
 
 
 # --------------------------------------------------------------------------- loading

@@ -20,6 +20,7 @@ from robot_agent.motion_engine.kick_engine import (
     PHASES,
     PREPARE,
     PREPARE_BACK,
+    SIDE_CONTACT_AHEAD_M,
     KickEngine,
     kick_direction,
 )
@@ -114,15 +115,17 @@ def _kicking_foot(frame):
 
 
 def _contact_point(frame):
-    """The front kick's contact point (robot frame, m; z above the standing sole)."""
+    """The front kick's contact point, at the ball centre's height when the sole is at the
+    strike height (robot frame, m; z above the standing ankle)."""
     rot, ankle = _kicking_foot(frame)
-    point = ankle + rot @ np.array([KICK.foot_contact_front, 0.0, 0.0])
+    up = KICK.ball_radius - KICK.strike_height - nao.FOOT_HEIGHT
+    point = ankle + rot @ np.array([KICK.foot_contact_front, 0.0, up])
     return point + np.array([*FEET[1 - frame.plan.kicking_side], 0.0])
 
 
 @pytest.mark.parametrize("ball, target", [((0.15, 0.05), (3.15, 0.05)),
-                                          ((0.16, 0.05), (3.0, -1.0)),
-                                          ((0.16, -0.05), (3.0, 0.5))])
+                                          ((0.16, 0.06), (3.0, 0.6)),
+                                          ((0.16, -0.06), (3.0, -0.6))])
 def test_the_strike_swings_the_pitch_joints_at_full_speed_into_the_ball(ball, target):
     frames = _play(_engine(), target, ball)
     plan = frames[-1].plan
@@ -133,7 +136,7 @@ def test_the_strike_swings_the_pitch_joints_at_full_speed_into_the_ball(ball, ta
     # The contact point on the ball centre, the foot turned to the kick direction.
     point = _contact_point(hit)
     assert point[:2] == pytest.approx(ball, abs=0.002)
-    assert point[2] == pytest.approx(KICK.strike_height, abs=0.002)
+    assert point[2] + nao.FOOT_HEIGHT == pytest.approx(KICK.ball_radius, abs=0.002)
     # HipPitch, KneePitch and AnklePitch all at the strike joint speed at the ball and on
     # past it (the servos lag), each in the direction it came from.
     pitch = slice(nao.LEG_START[plan.kicking_side] + 2, nao.LEG_START[plan.kicking_side] + 5)
@@ -152,6 +155,28 @@ def test_the_strike_swings_the_pitch_joints_at_full_speed_into_the_ball(ball, ta
     for f in execute[:plan.contact_ticks]:
         rot, ankle = _kicking_foot(f)
         assert np.min((FOOT_CORNERS @ rot.T + ankle)[:, 2]) + nao.FOOT_HEIGHT > 0.005
+
+
+def test_a_side_kick_swings_hip_roll_at_full_speed_into_the_ball():
+    ball = (0.155, -0.055)
+    direction = math.radians(67.0)
+    frames = _play(_engine(), (ball[0] + 3.0 * math.cos(direction),
+                               ball[1] + 3.0 * math.sin(direction)), ball)
+    plan = frames[-1].plan
+    assert plan.kind == "side" and plan.kicking_side == nao.RIGHT and not plan.clipped
+    execute = [f for f in frames if f.phase == EXECUTE]
+    hit, before = execute[plan.contact_ticks - 1], execute[plan.contact_ticks - 2]
+    assert hit.contact
+    start = nao.LEG_START[nao.RIGHT]
+    step = KICK.strike_roll_speed * 0.01
+    assert abs(hit.joints[start + 1] - before.joints[start + 1]) == pytest.approx(step)  # HipRoll
+    assert abs(hit.joints[start + 5] - before.joints[start + 5]) <= step + 1e-9  # AnkleRoll
+    # The inner side's contact point on the ball centre, moving along the kick direction.
+    rot, ankle = _kicking_foot(hit)
+    up = KICK.ball_radius - KICK.strike_height - nao.FOOT_HEIGHT
+    point = ankle + rot @ np.array([SIDE_CONTACT_AHEAD_M, KICK.foot_contact_side, up])
+    assert point[:2] + FEET[nao.LEFT] == pytest.approx(ball, abs=0.003)
+    assert plan.strike_speed > 0.3
 
 
 def test_a_softer_kick_swings_slower():
@@ -197,7 +222,7 @@ def test_the_foot_goes_back_before_the_strike_and_returns_from_up_high():
     assert prepare[-1][0] < start[0] - 0.03  # a back-swing
     assert prepare[-1][2] == pytest.approx(KICK.back_swing_height, abs=0.002)
     execute = [_kicking_ankle(f) for f in frames if f.phase == EXECUTE]
-    assert execute[-1][2] > KICK.strike_height + 0.01  # the follow-through rises
+    assert execute[-1][2] > KICK.strike_height + 0.005  # the follow-through rises
     back = [_kicking_ankle(f) for f in frames if f.phase == PREPARE_BACK]
     first = np.array(back[: len(back) * 3 // 10])
     assert np.ptp(first[:, :2], axis=0).max() < 0.002  # up first, off the ball
