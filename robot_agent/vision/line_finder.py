@@ -61,6 +61,7 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     max_link_angle_deg: float = 20.0  # chains do not reach back further (ground bearing)
     max_turn_deg: float = 35.0  # image turn between consecutive chain steps
     min_chain_points: int = 3
+    min_circle_chain_points: int = 2  # shorter chains still vote for the circle centre
     line_mean_error_px: float = 0.8  # line fragment: mean image distance of points to the fit
     line_max_error_px: float = 2.2  # ... and the largest one
     min_line_length_mm: float = 250.0
@@ -68,7 +69,8 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     circle_max_error_mm: float = 40.0  # ... and its points this close to it
     circle_error_per_mm: float = 0.04  # ... plus this fraction of their distance
     circle_vote_gate_mm: float = 250.0  # centre votes this close (plus the error fraction) agree
-    circle_min_arc_deg: float = 25.0  # circle fit: the points span at least this arc
+    circle_min_points: int = 8  # circle fit: at least this many points ...
+    circle_min_arc_deg: float = 40.0  # circle fit: the points span at least this arc
     circle_max_rms: float = 3.0  # circle fit: RMS of the scaled residuals
     middle_line_max_offset_mm: float = 200.0  # halfway line passes this close to the centre
     group_angle_deg: float = 6.0  # fragments of one field line: directions this close
@@ -103,8 +105,9 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("mark_ring_mm must be (inner, outer) with 0 < inner < outer")
         if not 0.0 < self.mark_ring_min_field <= 1.0:
             raise ValueError("mark_ring_min_field must be within (0, 1]")
-        if self.min_chain_points < 2 or self.mark_min_points < 1:
-            raise ValueError("min_chain_points must be >= 2 and mark_min_points >= 1")
+        if self.min_chain_points < 2 or self.min_circle_chain_points < 2 or self.mark_min_points < 1:
+            raise ValueError("min_chain_points and min_circle_chain_points must be >= 2, "
+                             "mark_min_points >= 1")
         if not self.line_mean_error_px <= self.line_max_error_px:
             raise ValueError("line_mean_error_px must not exceed line_max_error_px")
         if not 0.0 < self.circle_radius_tolerance < 1.0:
@@ -295,7 +298,8 @@ def link_chains(points: LinePoints, grid: ScanGrid, params: LineFinderParameters
         else:
             chains.append([i])
             active.append(len(chains) - 1)
-    return [np.array(c) for c in chains if len(c) >= params.min_chain_points]
+    return [np.array(c) for c in chains if len(c) >= min(params.min_chain_points,
+                                                         params.min_circle_chain_points)]
 
 
 # --------------------------------------------------------------------------- 3. fragments
@@ -477,7 +481,7 @@ def fit_center_circle(ground: np.ndarray, radius_mm: float, params: LineFinderPa
                       ) -> tuple[np.ndarray, np.ndarray] | None:
     """(centre, 2x2 covariance) by Levenberg-Marquardt with the radius fixed, or None
     when the points span too short an arc or do not fit."""
-    if len(ground) < 4:
+    if len(ground) < params.circle_min_points:
         return None
     centre0, radius0 = _algebraic_circle(ground)
     wrong_radius = not math.isfinite(radius0) or \
@@ -579,12 +583,16 @@ class LineFinder:
         chains = link_chains(points, grid, params) if len(points) else []
         line_parts: list[np.ndarray] = []
         circle_parts: list[np.ndarray] = []
+        short_parts: list[np.ndarray] = []  # too short for a line, still a chord of a far arc
         for chain in chains:
+            if len(chain) < params.min_chain_points:
+                short_parts.append(chain)
+                continue
             lines, circles = split_fragments(chain, points, params, self.radius_mm)
             line_parts += lines
             circle_parts += circles
         line_parts = merge_fragments(line_parts, points, params)
-        circle = self._circle(points, circle_parts, line_parts)
+        circle = self._circle(points, circle_parts, line_parts + short_parts)
         fragments = make_fragments(line_parts, points, camera, params)
         if circle is not None:
             fragments = [f for f in fragments if not self._on_circle(f, points, circle)]
