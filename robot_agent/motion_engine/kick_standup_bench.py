@@ -13,7 +13,12 @@ the selector, body angles (roll, tilt) from the torso's orientation.
   for 0.5 s, then the selector stands it up by itself (fallen state, tilt sign). Success:
   the selector has left the special action within ``standup_timeout_s`` and for the
   following 2 s the robot is never fallen and ends with its torso within 3 cm of the
-  standing height.
+  standing height. The stand-up trials give the selector the gyro and the FSRs too (the
+  upright handover reads them); the kick trials only the body angles;
+* referee: a robot that fell is put back on its feet (``referee_trial``): the selector
+  must hand over to the stand instead of playing a stand-up, and the robot stays up.
+
+``measure_standup`` runs the stand-up trials alone.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import numpy as np
 
 from match_runtime.messages import MotionOutput, Pose2D
 from robot_agent.motion_engine import nao_model as nao
-from robot_agent.motion_engine.motion_selector import SPECIAL, MotionCommand, MotionSelector
+from robot_agent.motion_engine.motion_selector import FALLEN, SPECIAL, MotionCommand, MotionSelector
 from robot_agent.motion_engine.walking_engine import WalkSensors
 from world_sim.nao_model import JOINT_NAMES
 from world_sim.physics import PhysicsParams, PhysicsWorld
@@ -42,7 +47,8 @@ STABLE_AFTER_S = 2.0
 class _Trial:
     """One robot, the ball and a motion selector, stepped together."""
 
-    def __init__(self) -> None:
+    def __init__(self, imu_and_fsr: bool = False) -> None:
+        self.imu_and_fsr = imu_and_fsr
         self.physics = PhysicsWorld([KEY], PhysicsParams(fidelity="dynamic"))
         self.robot = self.physics.dynamic_world.robot(KEY)
         self.selector = MotionSelector()
@@ -62,9 +68,16 @@ class _Trial:
         r = self.robot.torso_rotation()
         return (math.atan2(r[2, 1], r[2, 2]), math.asin(min(max(-r[2, 0], -1.0), 1.0)))
 
+    def sensors(self) -> WalkSensors:
+        if not self.imu_and_fsr:
+            return WalkSensors(body_angles=self.body_angles())
+        truth = self.robot.truth()
+        gyro = truth.gyro_radps
+        return WalkSensors(gyro=(float(gyro[0]), float(gyro[1])), body_angles=self.body_angles(),
+                           fsr_left=tuple(truth.fsr_left_kg), fsr_right=tuple(truth.fsr_right_kg))
+
     def tick(self, command: MotionCommand, ball: tuple[float, float] | None = None):
-        self.frame = frame = self.selector.tick(command, WalkSensors(body_angles=self.body_angles()),
-                                                ball=ball)
+        self.frame = frame = self.selector.tick(command, self.sensors(), ball=ball)
         self.robot.set_stiffness(float(np.max(frame.stiffness)))
         self.physics.command_motion(*KEY, MotionOutput(Pose2D(0.0, 0.0, 0.0), None, 0.0,
                                                        nao.to_names(frame.joints, JOINT_NAMES)))
@@ -130,8 +143,7 @@ def kick_trial(ball_robot_m: tuple[float, float], direction_rad: float,
 def standup_trial(face_down: bool, yaw_rad: float, offset_mm: tuple[float, float],
                   standup_timeout_s: float = 12.0) -> bool:
     """Lay the robot down, let the selector stand it up; see the module doc for success."""
-    trial = _Trial()
-    standing_height = 0.0
+    trial = _Trial(imu_and_fsr=True)
     trial.stand_up_straight(0.5)
     standing_height = trial.robot.torso_height_m()
     trial.physics.lay_robot_down(*KEY, Pose2D(offset_mm[0], offset_mm[1], yaw_rad), face_down)
@@ -147,11 +159,59 @@ def standup_trial(face_down: bool, yaw_rad: float, offset_mm: tuple[float, float
             break
     else:
         return False
+    return _stays_up(trial, command, standing_height)
+
+
+def _stays_up(trial: _Trial, command: MotionCommand, standing_height: float) -> bool:
+    """Never fallen for ``STABLE_AFTER_S``, then the torso near the standing height."""
     for _ in range(round(STABLE_AFTER_S / TICK_S)):
         trial.tick(command)
         if trial.robot.fallen:
             return False
     return trial.robot.torso_height_m() >= standing_height - STANDING_HEIGHT_TOLERANCE_M
+
+
+def referee_trial(face_down: bool, lying_s: float = 1.0) -> dict:
+    """A robot falls (laid on its front or back, the selector takes it as fallen), lies
+    ``lying_s`` and is then put back on its feet standing (as a referee does): whether the
+    selector played a stand-up after that, and whether the robot stayed up."""
+    trial = _Trial(imu_and_fsr=True)
+    trial.stand_up_straight(0.5)
+    standing_height = trial.robot.torso_height_m()
+    trial.selector.auto_stand_up = False  # lying still until the referee comes
+    trial.physics.lay_robot_down(*KEY, Pose2D(0.0, 0.0, 0.0), face_down)
+    command = MotionCommand()
+    for _ in range(round(lying_s / TICK_S)):
+        trial.tick(command)
+    fallen_before = trial.selector.state == FALLEN
+    trial.selector.auto_stand_up = True
+    trial.robot.reset_standing(Pose2D(0.0, 0.0, 0.0), trial._names(trial.stand))
+    played = False
+    for _ in range(round(1.0 / TICK_S)):
+        played = played or trial.tick(command).motion == SPECIAL
+    return {"fallen_before": fallen_before, "played_stand_up": played,
+            "stayed_up": _stays_up(trial, command, standing_height)}
+
+
+def measure_standup(seed: int = 0, trials: int = 10) -> dict:
+    """Stand-up success fractions from front and back (``trials`` each, seeded poses)."""
+    return _standup_series(np.random.default_rng(seed), trials)
+
+
+def _standup_series(rng: np.random.Generator, standups: int) -> dict:
+    successes = {}
+    for face_down, name in ((True, "front"), (False, "back")):
+        count = 0
+        for i in range(standups):
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            offset = (float(rng.uniform(-50.0, 50.0)), float(rng.uniform(-50.0, 50.0)))
+            ok = standup_trial(face_down, yaw, offset)
+            count += ok
+            print(f"stand up from {name} {i + 1}/{standups}: yaw {math.degrees(yaw):.0f} deg: "
+                  f"{'up' if ok else 'FAILED'}", file=sys.stderr, flush=True)
+        successes[name] = count / standups if standups else 0.0
+    return {"standup_trials": standups, "standup_success_front": successes["front"],
+            "standup_success_back": successes["back"]}
 
 
 def _kick_series(rng: np.random.Generator, kicks: int, side: bool) -> list[dict]:
@@ -178,17 +238,7 @@ def measure_kick_and_standup(seed: int = 0, kicks: int = 20, standups: int = 10)
     rng = np.random.default_rng(seed)
     front = _kick_series(rng, kicks, side=False)
     side = _kick_series(rng, max(1, kicks // 2), side=True)
-    successes = {}
-    for face_down, name in ((True, "front"), (False, "back")):
-        count = 0
-        for i in range(standups):
-            yaw = float(rng.uniform(-math.pi, math.pi))
-            offset = (float(rng.uniform(-50.0, 50.0)), float(rng.uniform(-50.0, 50.0)))
-            ok = standup_trial(face_down, yaw, offset)
-            count += ok
-            print(f"stand up from {name} {i + 1}/{standups}: yaw {math.degrees(yaw):.0f} deg: "
-                  f"{'up' if ok else 'FAILED'}", file=sys.stderr, flush=True)
-        successes[name] = count / standups if standups else 0.0
+    standup = _standup_series(rng, standups)
 
     def mean(rows, key):
         return float(np.mean([r[key] for r in rows])) if rows else 0.0
@@ -203,7 +253,5 @@ def measure_kick_and_standup(seed: int = 0, kicks: int = 20, standups: int = 10)
         "side_kick_distance_m_mean": mean(side, "distance_m"),
         "side_kick_angle_error_deg_mean": mean(side, "angle_error_deg"),
         "side_kick_falls": sum(r["fell"] for r in side),
-        "standup_trials": standups,
-        "standup_success_front": successes["front"],
-        "standup_success_back": successes["back"],
+        **standup,
     }

@@ -13,10 +13,19 @@ States and transitions (one :meth:`MotionSelector.tick` per 10 ms):
 * ``transition``: joints interpolate to the walk's standing posture over
   ``crouchingDownPhaseLength``; then the walking engine restarts standing;
 * ``fallen``: body roll/tilt beyond ``fallDownAngle`` (walking engine or here) or the
-  hardware's fall flag: all motion stops, joints are held limp. Stand-up: requested as a
-  special action, or automatically (``auto_stand_up``) after ``fallen_settle`` s, front
-  or back by the sign of the body tilt; an external fall flag holds the state until it
+  hardware's fall flag: all motion stops, joints are held limp (stiff again once the body
+  angles show the robot upright, see the upright handover). Stand-up: requested as a
+  special action, or automatically (``auto_stand_up``) after ``fallen_settle`` s while
+  the body angles show the robot lying, front or back by the sign of the body tilt; an external fall flag holds the state until it
   clears (the kinematic world lifts robots itself), then ``transition``.
+* upright handover (:class:`UprightHandover`): fallen or standing up, a robot whose IMU
+  shows it upright (roll and tilt small) and at rest (small angular rate) for a while is
+  on its feet (a referee put it there, or the stand-up is as good as done): it hands over
+  to ``transition`` at once instead of playing (the rest of) a stand-up, which would
+  throw a standing robot over. During a stand-up this also needs the feet to carry the
+  robot (FSRs; without FSR readings the stand-up plays to its end);
+* a stand-up that ends with the robot still lying (a roll from the back ends on the
+  front) starts the stand-up for the side it now lies on.
 
 Only the walk moves the robot: ``torso_delta`` is zero in every other state, and the
 odometry is this selector's integral of it (continuous across walking engine resets).
@@ -28,6 +37,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from msgspec import Struct
 
 from robot_agent.motion_engine import nao_model as nao
 from robot_agent.motion_engine import poses
@@ -44,6 +54,26 @@ from robot_agent.motion_engine.walking_engine import (
 WALK, KICK, SPECIAL, TRANSITION, FALLEN = "walk", "kick", "special", "transition", "fallen"
 KINDS = ("stand", "walk_speed", "walk_to", "kick", "special_action")
 STAND_UP_FRONT, STAND_UP_BACK = "stand_up_front", "stand_up_back"
+STAND_UPS = (STAND_UP_FRONT, STAND_UP_BACK)
+
+
+class UprightHandover(Struct, frozen=True, forbid_unknown_fields=True):
+    """When a fallen or standing-up robot counts as on its feet (see the module doc)."""
+
+    upright_rad: float = 0.25  # roll and tilt at most this
+    rest_radps: float = 0.3  # roll and tilt rate at most this (gyro, else the angles' change)
+    rest_s: float = 0.3  # for this long
+    feet_load_fraction: float = 0.8  # stand-ups: the FSRs carry this part of the robot's mass
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.upright_rad < 1.0:
+            raise ValueError("UprightHandover.upright_rad must be in (0, 1) rad")
+        if not self.rest_radps > 0.0:
+            raise ValueError("UprightHandover.rest_radps must be > 0 rad/s")
+        if not 0.0 < self.rest_s <= 5.0:
+            raise ValueError("UprightHandover.rest_s must be in (0, 5] s")
+        if not 0.0 < self.feet_load_fraction <= 1.0:
+            raise ValueError("UprightHandover.feet_load_fraction must be in (0, 1]")
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +129,7 @@ class MotionSelector:
 
     def __init__(self, walking: WalkingEngine | None = None, kick: KickEngine | None = None,
                  special: SpecialActionPlayer | None = None, auto_stand_up: bool = True,
-                 fallen_settle: float = 0.5) -> None:
+                 fallen_settle: float = 0.5, upright: UprightHandover | None = None) -> None:
         self.walking = walking if walking is not None else WalkingEngine()
         w = self.walking
         if kick is None:
@@ -110,6 +140,10 @@ class MotionSelector:
         self.special = special if special is not None else SpecialActionPlayer(dt=w.dt)
         self.auto_stand_up = auto_stand_up
         self.fallen_settle_ticks = max(1, round(fallen_settle / w.dt))
+        self.upright = upright if upright is not None else UprightHandover()
+        self._upright_ticks = max(1, round(self.upright.rest_s / w.dt))
+        self._upright_count = 0
+        self._last_angles: tuple[float, float] | None = None
         self.state = WALK
         self.odometry: Pose = poses.ZERO
         self._joints = w.stand_joints()
@@ -141,13 +175,18 @@ class MotionSelector:
             self._enter_fallen(external=True)
         if self.state != FALLEN and self.state != SPECIAL and self._tilted(sensors):
             self._enter_fallen(external=False)
+        at_rest = self._upright_at_rest(sensors)
 
         if self.state == FALLEN:
+            if at_rest and not self._external_fall:
+                return self._hand_over_upright(head)
             return self._fallen(command, fresh, sensors, head, fallen)
         if self.state == KICK:
             return self._kick_tick(ball, head)
         if self.state == SPECIAL:
-            return self._special_tick(command, head)
+            if at_rest and self.special.name in STAND_UPS and self._feet_loaded(sensors):
+                return self._hand_over_upright(head)
+            return self._special_tick(command, head, sensors)
         if self.state == TRANSITION:
             return self._transition_tick(head)
         return self._walk_tick(command, fresh, sensors, head)
@@ -211,14 +250,17 @@ class MotionSelector:
         self._special_played = name
         self.state = SPECIAL
 
-    def _special_tick(self, command: MotionCommand, head: tuple[float, float]) -> MotionFrame:
+    def _special_tick(self, command: MotionCommand, head: tuple[float, float],
+                      sensors: WalkSensors = NO_SENSORS) -> MotionFrame:
         player = self.special
         frame = player.tick()
         self._joints, self._stiffness = frame.joints, frame.stiffness
         if frame.done:
             action = player.actions[frame.name]
             requested = command.kind == "special_action" and command.special == frame.name
-            if not frame.exiting and action.hold and requested:
+            if frame.name in STAND_UPS and self._lying(sensors):
+                self._start_special(self._stand_up_for(sensors))  # try again from this side
+            elif not frame.exiting and action.hold and requested:
                 pass  # keep the posture while it is requested
             elif not frame.exiting and action.hold and player.leave():
                 pass  # the exit frames play from the next tick
@@ -256,7 +298,11 @@ class MotionSelector:
     def _fallen(self, command: MotionCommand, fresh: bool, sensors: WalkSensors,
                 head: tuple[float, float], flag: bool) -> MotionFrame:
         self._fallen_ticks += 1
-        self._stiffness = np.zeros(nao.NUM_JOINTS)
+        # limp while lying; held (stiff) once upright, so that a robot put on its feet
+        # does not fold up while the upright handover waits for it to be at rest
+        held = not self._external_fall and self._upright(sensors)
+        self._stiffness = np.full(nao.NUM_JOINTS, self.walking.params.leg_joint_hardness if held
+                                  else 0.0)
         if self._external_fall:
             if not flag:
                 self._begin_transition()
@@ -266,19 +312,63 @@ class MotionSelector:
             if command.kind == "special_action" and command.special in (STAND_UP_FRONT,
                                                                         STAND_UP_BACK):
                 name = command.special
-            elif self.auto_stand_up and self._fallen_ticks >= self.fallen_settle_ticks:
-                tilt = sensors.body_angles[1] if sensors.body_angles is not None else 0.0
-                name = STAND_UP_FRONT if tilt > 0.0 else STAND_UP_BACK
+            elif (self.auto_stand_up and self._fallen_ticks >= self.fallen_settle_ticks
+                  and (sensors.body_angles is None or self._lying(sensors))):
+                name = self._stand_up_for(sensors)  # lying: not when put (half) upright
             if name:
                 self._start_special(name)
-                return self._special_tick(command, head)
+                return self._special_tick(command, head, sensors)
         return self._still(FALLEN, fallen=True)
 
-    def _tilted(self, sensors: WalkSensors) -> bool:
-        if sensors.body_angles is None or self.state == WALK:
-            return False  # the walking engine checks itself
+    @staticmethod
+    def _stand_up_for(sensors: WalkSensors) -> str:
+        tilt = sensors.body_angles[1] if sensors.body_angles is not None else 0.0
+        return STAND_UP_FRONT if tilt > 0.0 else STAND_UP_BACK
+
+    def _lying(self, sensors: WalkSensors) -> bool:
+        if sensors.body_angles is None:
+            return False
         limit = self.walking.params.fall_down_angle
         return max(abs(sensors.body_angles[0]), abs(sensors.body_angles[1])) > limit
+
+    def _tilted(self, sensors: WalkSensors) -> bool:
+        if self.state == WALK:
+            return False  # the walking engine checks itself
+        return self._lying(sensors)
+
+    def _upright(self, sensors: WalkSensors) -> bool:
+        angles = sensors.body_angles
+        return angles is not None and max(abs(angles[0]), abs(angles[1])) <= self.upright.upright_rad
+
+    def _upright_at_rest(self, sensors: WalkSensors) -> bool:
+        """Upright and at rest for ``rest_s`` (counted every tick, whatever the state)."""
+        angles = sensors.body_angles
+        last, self._last_angles = self._last_angles, angles
+        if angles is None:
+            self._upright_count = 0
+            return False
+        h = self.upright
+        if sensors.gyro is not None:
+            rate = max(abs(sensors.gyro[0]), abs(sensors.gyro[1]))
+        elif last is not None:
+            rate = max(abs(angles[0] - last[0]), abs(angles[1] - last[1])) / self.walking.dt
+        else:
+            rate = math.inf
+        upright = self._upright(sensors)
+        self._upright_count = self._upright_count + 1 if upright and rate <= h.rest_radps else 0
+        return self._upright_count >= self._upright_ticks
+
+    def _feet_loaded(self, sensors: WalkSensors) -> bool:
+        if sensors.fsr_left is None or sensors.fsr_right is None:
+            return False
+        load = sum(sensors.fsr_left) + sum(sensors.fsr_right)
+        return load >= self.upright.feet_load_fraction * nao.TOTAL_MASS
+
+    def _hand_over_upright(self, head: tuple[float, float]) -> MotionFrame:
+        """On its feet: stiffen the legs now (a limp robot would fold) and go to the stand."""
+        self._stiffness = np.maximum(self._stiffness, self.walking.params.leg_joint_hardness)
+        self._begin_transition()
+        return self._transition_tick(head)
 
     def _still(self, motion: str, event: KickEvent | None = None, standing: bool = False,
                special: str = "", fallen: bool = False) -> MotionFrame:

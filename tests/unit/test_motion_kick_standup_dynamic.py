@@ -3,6 +3,7 @@ and (slow) kicks of a real ball and the selector's stand-up choice.
 
 Slow ones: ``pytest -m slow tests/unit/test_motion_kick_standup_dynamic.py``. The slow
 kick tests assert what the kick reaches (see ``kick_standup_bench``), not the issue's 3 m.
+A robot the referee puts back on its feet stays up and plays no stand-up.
 """
 
 from __future__ import annotations
@@ -105,3 +106,11 @@ def test_the_benchmark_reports_every_figure():
     assert 0.0 <= figures["standup_success_front"] <= 1.0
     assert 0.0 <= figures["standup_success_back"] <= 1.0
     assert figures["kick_distance_m_mean"] > 0.3
+
+
+@pytest.mark.parametrize("face_down", [True, False])
+def test_a_fallen_robot_put_back_on_its_feet_stays_up_without_a_stand_up(face_down):
+    result = bench.referee_trial(face_down)
+    assert result["fallen_before"]
+    assert not result["played_stand_up"]
+    assert result["stayed_up"]

@@ -167,3 +167,89 @@ def test_joint_angles_are_within_limits_in_every_motion(selector_factory):
 def test_unknown_command_kinds_are_rejected():
     with pytest.raises(ValueError, match="kind must be one of"):
         MotionCommand("dance")
+
+
+LYING = WalkSensors(body_angles=(0.0, 1.4))
+UPRIGHT = WalkSensors(body_angles=(0.0, 0.0), gyro=(0.0, 0.0))
+FEET_LOADED = WalkSensors(body_angles=(0.0, 0.0), gyro=(0.0, 0.0), fsr_left=(0.7,) * 4,
+                          fsr_right=(0.7,) * 4)  # 5.6 kg on the feet
+
+
+def _fall(s):
+    _run(s, WALK_CMD, 200)
+    frames = _run(s, WALK_CMD, 10, sensors=LYING)
+    assert frames[-1].motion == FALLEN
+
+
+def test_a_robot_put_back_on_its_feet_stands_instead_of_playing_a_stand_up(selector_factory):
+    s = selector_factory()
+    _fall(s)
+    frames = _run(s, WALK_CMD, 300, sensors=UPRIGHT)
+    assert SPECIAL not in _motions(frames)
+    assert _motions(frames) == [FALLEN, TRANSITION, WALK]
+    handover = next(f for f in frames if f.motion == TRANSITION)
+    assert np.all(handover.stiffness[nao.L_LEG] > 0.5)  # stiff at once: it must carry itself
+    assert all(np.all(f.stiffness > 0.5) for f in frames if f.motion == FALLEN)  # held, not limp
+    waited = sum(f.motion == FALLEN for f in frames)
+    assert waited == pytest.approx(s.upright.rest_s / s.walking.dt, abs=2)
+
+
+def test_upright_but_moving_is_not_at_rest(selector_factory):
+    s = selector_factory()
+    _fall(s)
+    swaying = WalkSensors(body_angles=(0.0, 0.1), gyro=(0.0, 1.0))
+    frames = _run(s, WALK_CMD, 100, sensors=swaying)
+    assert _motions(frames) == [FALLEN]
+
+
+def test_the_angles_change_stands_in_for_a_missing_gyro(selector_factory):
+    s = selector_factory()
+    _fall(s)
+    rocking = [WalkSensors(body_angles=(0.0, 0.2 * (-1) ** i)) for i in range(100)]
+    assert _motions([s.tick(WALK_CMD, sensors=x) for x in rocking]) == [FALLEN]
+    frames = _run(s, WALK_CMD, 100, sensors=WalkSensors(body_angles=(0.0, 0.05)))
+    assert _motions(frames)[:2] == [FALLEN, TRANSITION]
+
+
+def test_a_stand_up_hands_over_once_the_feet_carry_the_robot_upright(selector_factory):
+    s = selector_factory()
+    _fall(s)
+    frames = _run(s, WALK_CMD, 60, sensors=LYING)
+    assert frames[-1].motion == SPECIAL
+    frames = _run(s, WALK_CMD, 50, sensors=FEET_LOADED)
+    assert _motions(frames) == [SPECIAL, TRANSITION]
+    assert sum(f.motion == SPECIAL for f in frames) == pytest.approx(
+        s.upright.rest_s / s.walking.dt, abs=2)
+
+
+def test_a_stand_up_upright_without_weight_on_the_feet_plays_on(selector_factory):
+    s = selector_factory()
+    _fall(s)
+    frames = _run(s, WALK_CMD, 60, sensors=LYING)
+    assert frames[-1].motion == SPECIAL
+    sitting = WalkSensors(body_angles=(0.0, 0.0), gyro=(0.0, 0.0), fsr_left=(0.1,) * 4,
+                          fsr_right=(0.1,) * 4)
+    frames = _run(s, WALK_CMD, 100, sensors=sitting)
+    assert _motions(frames) == [SPECIAL]
+    frames = _run(s, WALK_CMD, 100, sensors=UPRIGHT)  # no FSR readings: it plays on
+    assert _motions(frames) == [SPECIAL]
+
+
+def test_a_stand_up_that_ends_lying_starts_the_one_for_the_side_it_lies_on(selector_factory):
+    s = selector_factory()
+    _fall(s)
+    on_back = WalkSensors(body_angles=(0.0, -1.4))
+    frames = _run(s, WALK_CMD, 60, sensors=on_back)
+    assert frames[-1].special == "stand_up_back"
+    ticks = round(s.special.actions["stand_up_back"].duration / s.walking.dt)
+    frames = _run(s, WALK_CMD, ticks + 5, sensors=LYING)  # it rolled onto its front
+    assert [f.special for f in frames if f.motion == SPECIAL][-1] == "stand_up_front"
+    assert all(f.motion == SPECIAL for f in frames)
+
+
+def test_upright_handover_parameters_are_checked():
+    from robot_agent.motion_engine.motion_selector import UprightHandover
+    with pytest.raises(ValueError, match="upright_rad"):
+        UprightHandover(upright_rad=0.0)
+    with pytest.raises(ValueError, match="rest_s"):
+        UprightHandover(rest_s=10.0)
