@@ -18,7 +18,7 @@ the selector, body angles (roll, tilt) from the torso's orientation.
 * referee: a robot that fell is put back on its feet (``referee_trial``): the selector
   must hand over to the stand instead of playing a stand-up, and the robot stays up.
 
-``measure_standup`` runs the stand-up trials alone.
+``measure_standup`` runs the stand-up trials alone; ``standup_trace`` records one.
 """
 
 from __future__ import annotations
@@ -160,6 +160,26 @@ def standup_trial(face_down: bool, yaw_rad: float, offset_mm: tuple[float, float
     else:
         return False
     return _stays_up(trial, command, standing_height)
+
+
+def standup_trace(face_down: bool, yaw_rad: float, seconds: float) -> dict:
+    """Lay the robot down and record ``seconds`` of the selector standing it up: per tick
+    the special action playing, the torso's tilt from vertical (rad) and height (m), and
+    the measured joint angles (rad, ``JOINT_NAMES`` order)."""
+    trial = _Trial(imu_and_fsr=True)
+    trial.stand_up_straight(0.5)
+    trial.physics.lay_robot_down(*KEY, Pose2D(0.0, 0.0, yaw_rad), face_down)
+    trial.robot.set_stiffness(0.0)
+    for _ in range(50):
+        trial.physics.step(TICK_S)
+    special, tilt, height, joints = [], [], [], []
+    for _ in range(round(seconds / TICK_S)):
+        special.append(trial.tick(MotionCommand()).special)
+        tilt.append(trial.robot.torso_tilt_rad())
+        height.append(trial.robot.torso_height_m())
+        joints.append(trial.robot.joint_angles_true())
+    return {"special": special, "tilt_rad": np.array(tilt), "height_m": np.array(height),
+            "joints_rad": np.array(joints)}
 
 
 def _stays_up(trial: _Trial, command: MotionCommand, standing_height: float) -> bool:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from match_runtime.messages import Pose2D
@@ -22,6 +23,7 @@ from robot_agent.motion_engine.motion_selector import (
 )
 
 dynamic = pytest.importorskip("world_sim.dynamic_robot")
+from world_sim.nao_model import JOINT_INDEX  # noqa: E402
 from world_sim.physics import PhysicsWorld  # noqa: E402
 
 
@@ -114,3 +116,22 @@ def test_a_fallen_robot_put_back_on_its_feet_stays_up_without_a_stand_up(face_do
     assert result["fallen_before"]
     assert not result["played_stand_up"]
     assert result["stayed_up"]
+
+
+@pytest.mark.slow
+def test_the_stand_up_from_the_back_sits_the_robot_up():
+    trace = bench.standup_trace(False, 0.3, 2.0)
+    playing = np.array([name == STAND_UP_BACK for name in trace["special"]])
+    assert playing.any()
+    sitting = playing & (trace["tilt_rad"] < 0.35) & (trace["height_m"] < 0.2)
+    assert sitting.sum() >= 20  # torso upright on the ground for 0.2 s
+
+
+@pytest.mark.slow
+def test_the_stand_up_from_the_front_gets_both_arms_out_from_under_the_body():
+    trace = bench.standup_trace(True, -2.0, 2.0)
+    start = trace["special"].index(STAND_UP_FRONT)
+    above_head = start + round(1.2 / bench.TICK_S)  # the first three frames played
+    pitch = trace["joints_rad"][above_head, [JOINT_INDEX["LShoulderPitch"],
+                                             JOINT_INDEX["RShoulderPitch"]]]
+    assert np.all(np.abs(np.degrees(pitch) + 90.0) < 15.0)
