@@ -246,7 +246,7 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     lean_roll_side: float  # rad, side kick
     com_offset_y: float  # m, CoM target inwards of the standing foot's ankle (lean)
     com_offset_x: float  # m, CoM target forward of the standing foot's ankle
-    com_height_drop: float  # m, CoM lowered while standing on one leg (reach; < 0: raised)
+    com_height_drop: float  # m, CoM lowered while standing on one leg (reach)
     lift_height: float  # m, kicking sole above the floor while preparing
     strike_height: float  # m, kicking sole above the floor when it hits the ball
     back_swing_height: float  # m, kicking sole above the floor at the back-swing
@@ -275,8 +275,7 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         for key in ("lean_duration", "prepare_duration", "prepare_back_duration",
                     "lean_back_duration"):
             _check(0.05 <= getattr(self, key) <= 3.0, _camel(key), "in [0.05, 3] s")
-        _check(-0.03 <= self.com_height_drop <= 0.05, "comHeightDrop",
-               "in [-0.03, 0.05] m (negative: raised)")
+        _check(0.0 <= self.com_height_drop <= 0.05, "comHeightDrop", "in [0, 0.05] m")
         for key in ("lean_roll_front", "lean_roll_side"):
             _check(abs(getattr(self, key)) <= 0.3, _camel(key), "within 0.3 rad")
         _check(abs(self.com_offset_y) <= 0.03 and abs(self.com_offset_x) <= 0.04,
