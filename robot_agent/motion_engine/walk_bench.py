@@ -14,12 +14,16 @@ measures the torso's motion in the field frame. Figures (:func:`measure_walking`
 * stop: a stand request during a walk at 0.2 m/s is met with at most one step after
   the ones already committed to the preview, and the robot comes to rest upright;
 * start: from standing straight into the fastest forward request without falling;
-* ZMP tracking: RMS distance (mm) between the reference ZMP and the ZMP measured by the
-  FSRs (placed by the planned feet, walking-engine frame) over a 0.2 m/s walk, with and
-  without sensor feedback;
+* ZMP tracking: RMS distance (mm; also per axis, x forward) between the reference ZMP and
+  the ZMP measured by the noiseless FSRs (the mean of each tick's substeps, see
+  ``world_sim.dynamic_robot``; placed by the planned feet, walking-engine frame) over a
+  0.2 m/s walk, with and without sensor feedback;
 * push: the sideways impulse (N*s, at the torso's CoM, towards the robot's left) that
-  knocks over the 0.2 m/s walk, binary-searched with the same seed at the same gait
-  phase (start of a left single support), with and without feedback.
+  knocks over the 0.2 m/s walk: the smallest multiple of PUSH_STEP_NS at which fewer than
+  half of PUSH_PHASES pushes survive 3 s, the pushes spread evenly over a gait cycle
+  (from the start of a left single support), each with its own noise seed. Survival is
+  not monotonic in the impulse (a push at one phase may survive 2 N*s and fall at 1.5),
+  so a single trial per impulse, or a bisection, measures luck; with and without feedback.
 
 Speeds, stop and start use the default parameters (walking.json: no ZMP/CoM sensor
 feedback, no GyroTilt, heading control on). The ZMP and push comparisons use
@@ -60,11 +64,14 @@ TURN_RADPS = math.radians(60.0)
 OMNI_SPEED = (0.1, 0.05, 0.5)
 TRACKING_MPS = 0.2
 PUSH_MAX_NS = 8.0
-PUSH_RESOLUTION_NS = 0.05
+PUSH_STEP_NS = 0.25
+PUSH_PHASES = 8  # pushes per impulse, spread over a gait cycle
 PUSH_SURVIVE_S = 3.0
 FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
                                 "rollControllerParams": [0.0, 0.0, 0.0]}
-FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.05}  # the largest ratio found stable (see the report)
+# The best feedback found with the substep-averaged FSRs: ZMP ratios up to 0.15 walk,
+# 0.2 falls within 9 s; roll damping 0.05 on top tracks the ZMP best (walk_bench figures).
+FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.05, 0.0, 0.0]}
 
 
 def _log(message: str) -> None:
@@ -74,11 +81,11 @@ def _log(message: str) -> None:
 @dataclass
 class Trial:
     """What one run recorded: per tick (time s, x m, y m, unwrapped heading rad), fall
-    time, ZMP errors (m), and the step numbers of the engine's frames."""
+    time, ZMP errors (measured - reference, m), and the step numbers of the engine's frames."""
 
     track: list[tuple[float, float, float, float]] = field(default_factory=list)
     fell_s: float | None = None
-    zmp_errors_m: list[float] = field(default_factory=list)
+    zmp_errors_m: list[tuple[float, float]] = field(default_factory=list)  # (x, y) engine frame
     steps: list[int] = field(default_factory=list)
     standing: list[bool] = field(default_factory=list)
     steps_planned_at_stop: int | None = None
@@ -126,11 +133,11 @@ def _arc_speed(start, end) -> tuple[float, float]:
 def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,
               seed: int = 0, push: tuple[float, float] | None = None,
               record_zmp_from_s: float | None = None, stop_at_s: float | None = None,
-              push_at_phase: bool = False) -> Trial:
+              push_phase_s: float | None = None) -> Trial:
     """One walk in DART. ``schedule``: (vx, vy, vr) requested from SETTLE_S on (``None``:
-    stand). ``push``: (time s, impulse N*s to the robot's left); with ``push_at_phase``
-    the push waits for the first tick of a left single support at or after that time.
-    ``stop_at_s``: a stand request at that time. Stops early on a fall."""
+    stand). ``push``: (time s, impulse N*s to the robot's left); with ``push_phase_s``
+    the push comes ``push_phase_s`` after the first tick of a left single support at or
+    after that time. ``stop_at_s``: a stand request at that time. Stops early on a fall."""
     # world_sim is imported here: the engine package must not need DART.
     from world_sim.dynamic_robot import DynamicParams, DynamicWorld
 
@@ -145,6 +152,7 @@ def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,
     trial = Trial()
     heading = last = 0.0
     pushed = False
+    push_due_s = None if push is None or push_phase_s is not None else push[0]
     for tick in range(round((SETTLE_S + seconds) / TICK_S)):
         t = tick * TICK_S
         if tick == round(SETTLE_S / TICK_S) and schedule is not None:
@@ -156,9 +164,10 @@ def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,
         sensors = adapter(s.joint_angles_rad, names, s.accelerometer_mps2, s.gyro_radps,
                           s.fsr_left_kg, s.fsr_right_kg)
         frame = engine.tick(sensors)
-        if (push is not None and not pushed and t >= push[0]
-                and (not push_at_phase or (frame.phase == SINGLE and frame.support == nao.LEFT
-                                           and engine.pattern.current.swing_tick == 1))):
+        if (push_due_s is None and push is not None and t >= push[0] and frame.phase == SINGLE
+                and frame.support == nao.LEFT and engine.pattern.current.swing_tick == 1):
+            push_due_s = t + push_phase_s
+        if push is not None and not pushed and push_due_s is not None and t >= push_due_s - 1e-9:
             c, sn = math.cos(heading), math.sin(heading)
             world.push(key, np.array([-sn * push[1], c * push[1], 0.0]))
             pushed = True
@@ -175,8 +184,7 @@ def run_trial(schedule, seconds: float, overrides: dict[str, Any] | None = None,
             zmp = engine._measured_zmp(engine.pattern.current, tuple(truth.fsr_left_kg),
                                        tuple(truth.fsr_right_kg))
             if zmp is not None:
-                trial.zmp_errors_m.append(math.hypot(zmp[0] - frame.zmp_ref[0],
-                                                     zmp[1] - frame.zmp_ref[1]))
+                trial.zmp_errors_m.append((zmp[0] - frame.zmp_ref[0], zmp[1] - frame.zmp_ref[1]))
         if robot.fallen:
             trial.fell_s = t + TICK_S
             break
@@ -208,29 +216,44 @@ def fastest_forward(seconds: float, seed: int, overrides: dict[str, Any]
     return best_request, best_measured, tried
 
 
-def push_threshold(overrides: dict[str, Any], seed: int, push_s: float) -> float:
-    """The smallest sideways impulse (N*s) that knocks over the 0.2 m/s walk (binary
-    search to PUSH_RESOLUTION_NS; PUSH_MAX_NS if it survives that)."""
-    def survives(impulse: float) -> bool:
-        trial = run_trial((TRACKING_MPS, 0.0, 0.0), push_s - SETTLE_S + PUSH_SURVIVE_S + 0.5,
-                          overrides, seed, push=(push_s, impulse), push_at_phase=True)
-        _log(f"  push {impulse:.2f} N*s: {'survived' if trial.fell_s is None else 'fell'}")
-        return trial.fell_s is None
-
-    low, high = 0.0, PUSH_MAX_NS
-    if survives(high):
-        return high
-    while high - low > PUSH_RESOLUTION_NS:
-        middle = (low + high) / 2.0
-        if survives(middle):
-            low = middle
-        else:
-            high = middle
-    return high
+def most_survive(overrides: dict[str, Any], seed: int, push_s: float, impulse_ns: float,
+                 phases: int = PUSH_PHASES) -> bool:
+    """Whether at least half of ``phases`` pushed 0.2 m/s walks survive ``impulse_ns``
+    (N*s, to the left) for PUSH_SURVIVE_S: pushed at ``phases`` even offsets over a gait
+    cycle from the start of a left single support, each with its own noise seed (the
+    trials stop once the answer is certain)."""
+    survived = fell = 0
+    for k in range(phases):
+        trial = run_trial((TRACKING_MPS, 0.0, 0.0), push_s - SETTLE_S + 1.0 + PUSH_SURVIVE_S,
+                          overrides, seed + k, push=(push_s, impulse_ns),
+                          push_phase_s=GAIT_CYCLE_S * k / phases)
+        survived, fell = survived + (trial.fell_s is None), fell + (trial.fell_s is not None)
+        if 2 * survived >= phases or 2 * fell > phases:
+            break
+    return 2 * survived >= phases
 
 
-def _rms_mm(errors: list[float]) -> float:
-    return 1000.0 * float(np.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+def push_threshold(overrides: dict[str, Any], seed: int, push_s: float,
+                   phases: int = PUSH_PHASES) -> float:
+    """The smallest sideways impulse (N*s, a multiple of PUSH_STEP_NS) at which fewer than
+    half the pushes of :func:`most_survive` survive, scanning up from PUSH_STEP_NS
+    (survival is not monotonic in the impulse, so no bisection); PUSH_MAX_NS if none."""
+    impulse = PUSH_STEP_NS
+    while impulse < PUSH_MAX_NS - 1e-9:
+        survive = most_survive(overrides, seed, push_s, impulse, phases)
+        _log(f"  push {impulse:.2f} N*s: {'most survive' if survive else 'most fall'}")
+        if not survive:
+            return impulse
+        impulse += PUSH_STEP_NS
+    return PUSH_MAX_NS
+
+
+def _rms_mm(errors: list[tuple[float, float]], axis: int | None = None) -> float:
+    """RMS of the ZMP error vectors' lengths (``axis`` 0 / 1: of their x / y), mm."""
+    if not errors:
+        return math.nan
+    squares = np.square(np.asarray(errors))
+    return 1000.0 * float(np.sqrt(np.mean(squares.sum(axis=1) if axis is None else squares[:, axis])))
 
 
 def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | bool]:
@@ -291,6 +314,8 @@ def measure_walking(seed: int = 0, quick: bool = False) -> dict[str, float | boo
         trial = run_trial((TRACKING_MPS, 0.0, 0.0), short_s, overrides, seed,
                           record_zmp_from_s=SETTLE_S + 1.5)
         result[f"zmp_rms_mm_{name}"] = _rms_mm(trial.zmp_errors_m)
+        result[f"zmp_rms_x_mm_{name}"] = _rms_mm(trial.zmp_errors_m, 0)
+        result[f"zmp_rms_y_mm_{name}"] = _rms_mm(trial.zmp_errors_m, 1)
         result[f"tracking_fell_{name}"] = trial.fell_s is not None
         _log(f"ZMP RMS {name}: {result[f'zmp_rms_mm_{name}']:.1f} mm, fell {trial.fell_s}")
 

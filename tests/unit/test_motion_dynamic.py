@@ -73,6 +73,13 @@ def test_starts_from_standing_at_0_3_mps():
     assert trial.robot_frame_speed(wb.SETTLE_S + 2.0)[0] > 0.2
 
 
+def test_push_survival_is_decided_by_the_majority_of_pushes_over_the_gait_cycle():
+    """No push survives; 8 N*s to the side knocks the walk over at every phase."""
+    push_s = wb.SETTLE_S + 3.0
+    assert wb.most_survive(wb.FEEDBACK_OFF, 0, push_s, 0.0, phases=2)
+    assert not wb.most_survive(wb.FEEDBACK_OFF, 0, push_s, wb.PUSH_MAX_NS, phases=2)
+
+
 @pytest.mark.xfail(strict=True, reason="not reached: no feedback variant found that raises "
                    "the sideways push the 0.2 m/s walk survives (FSR ZMP of the last substep "
                    "is too noisy in DART; see walk_bench and the report)")

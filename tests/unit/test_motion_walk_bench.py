@@ -60,8 +60,11 @@ def test_within_is_relative_to_the_request():
     assert not wb._within(0.85, 1.0) and not wb._within(0.15, -0.15)
 
 
-def test_rms_in_mm():
-    assert wb._rms_mm([0.003, -0.004]) == pytest.approx(1000.0 * math.sqrt(12.5e-6))
+def test_rms_in_mm_of_the_error_vectors_and_per_axis():
+    errors = [(0.003, 0.0), (0.0, -0.004)]
+    assert wb._rms_mm(errors) == pytest.approx(1000.0 * math.sqrt(12.5e-6))
+    assert wb._rms_mm(errors, 0) == pytest.approx(1000.0 * math.sqrt(4.5e-6))
+    assert wb._rms_mm(errors, 1) == pytest.approx(1000.0 * math.sqrt(8e-6))
     assert math.isnan(wb._rms_mm([]))
 
 
