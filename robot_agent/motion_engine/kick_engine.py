@@ -7,12 +7,21 @@ that moment. Kicks start and end in the walking engine's standing posture.
 * lean: the CoM moves over the standing foot (``comOffsetX``/``comOffsetY`` from its ankle,
   lowered by ``comHeightDrop`` for reach) and the body rolls towards it
   (``leanRollFront``/``leanRollSide``: front and side kicks lean differently);
-* prepare: the kicking foot lifts (``liftHeight``) and moves so that its contact point
-  lies ``prepareDistance`` before the ball on the circle around it, opposite the kick
-  direction, at ``strikeHeight``;
-* execute: one straight, fast motion of the contact point through the ball centre and
-  ``followThrough`` beyond, its speed at the ball the strike speed;
-* prepare back: the foot returns above its start and is put down where it was;
+* prepare: the kicking foot backs off the ball just above the floor, lifts
+  (``liftHeight``) and goes to the back-swing: its contact point ``prepareDistance``
+  behind the ball along the kick direction (moved into the reach box), the sole at
+  ``backSwingHeight``, toes down by ``backSwingPitch``, hip extended and knee flexed;
+* execute: a swing in joint space, not a Cartesian line (through the IK, the joint speed
+  limits cap a straight line at about 1 m/s at the ball). The swinging joints (front
+  kicks HipPitch, KneePitch, AnklePitch at ``strikeJointSpeed``; side kicks HipRoll and
+  AnkleRoll at ``strikeRollSpeed``) each move at that speed, started so that they all
+  reach the contact pose (the contact point on the ball centre, the sole at
+  ``strikeHeight``) on the same tick, and keep going for the follow-through
+  (``followThrough`` at the strike speed) so the lagging servos are still at full speed
+  at the ball; the other joints move linearly. A requested strike speed below the
+  swing's top speed slows the joints;
+* prepare back: the foot rises to the lift height, returns above its start and is put
+  down where it was;
 * lean back: CoM and roll back to standing on both feet.
 
 Direction: the angle from the ball to the target, robot frame. Front kicks (the kicking
@@ -21,8 +30,8 @@ side kicks (the inner side of the foot, the right foot kicking to the left and v
 versa) ``sideAngleMin`` .. ``sideAngleMax`` (65 .. 90 deg); other directions are moved to
 the nearest of these ranges (reported in ``KickPlan.direction``).
 
-The kicking foot stays in a box before the standing foot (``maxReachX``, ``maxReachY``,
-``minFootDistance``) and the same closed-form IK as the walk places both legs (the
+The kicking foot stays in a box around the standing foot (``maxReachX`` ahead,
+``maxReachBack`` behind, ``maxReachY``, ``minFootDistance``) and the same closed-form IK as the walk places both legs (the
 standing leg chooses the HipYawPitch). Geometry is static (slow lean, no ZMP dynamics):
 report 2.2 notes a fast kick cannot be stabilised reactively anyway.
 """

@@ -71,7 +71,7 @@ def test_the_bench_reads_tilt_sign_and_the_feet_frame():
 def test_a_front_kick_sends_the_ball_along_the_requested_direction(ball, direction_deg):
     result = bench.kick_trial(ball, math.radians(direction_deg))
     assert not result["fell"]
-    assert result["distance_m"] > 1.0
+    assert result["distance_m"] > 1.5  # joint-space swing; a Cartesian strike reached ~1 m
     assert result["angle_error_deg"] < 5.0
 
 
@@ -107,7 +107,7 @@ def test_the_benchmark_reports_every_figure():
     assert figures["kicks"] == figures["side_kicks"] == 1
     assert 0.0 <= figures["standup_success_front"] <= 1.0
     assert 0.0 <= figures["standup_success_back"] <= 1.0
-    assert figures["kick_distance_m_mean"] > 0.3
+    assert figures["kick_distance_m_mean"] > 1.0
 
 
 @pytest.mark.parametrize("face_down", [True, False])
