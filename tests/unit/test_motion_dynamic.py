@@ -80,9 +80,10 @@ def test_push_survival_is_decided_by_the_majority_of_pushes_over_the_gait_cycle(
     assert not wb.most_survive(wb.FEEDBACK_OFF, 0, push_s, wb.PUSH_MAX_NS, phases=2)
 
 
-@pytest.mark.xfail(strict=True, reason="not reached: no feedback variant found that raises "
-                   "the sideways push the 0.2 m/s walk survives (FSR ZMP of the last substep "
-                   "is too noisy in DART; see walk_bench and the report)")
+@pytest.mark.xfail(strict=True, reason="not reached: with the substep-averaged FSRs the "
+                   "feedback variant tracks the ZMP better (42 against 53 mm RMS) but most "
+                   "pushes over a gait cycle fall from 1.5 N*s with and without it (ratio 1.0); "
+                   "ZMP ratio, observer delay and GyroTilt gains tried, see walk_bench")
 def test_sensor_feedback_survives_a_push_1_5_times_the_one_without():
     push_s = wb.SETTLE_S + 3.0
     with_feedback = wb.push_threshold(wb.FEEDBACK, 0, push_s)
