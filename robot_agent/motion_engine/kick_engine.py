@@ -9,7 +9,7 @@ that moment. Kicks start and end in the walking engine's standing posture.
   (``leanRollFront``/``leanRollSide``: front and side kicks lean differently);
 * prepare: the kicking foot backs off the ball just above the floor, lifts
   (``liftHeight``) and goes to the back-swing: its contact point ``prepareDistance``
-  behind the ball along the kick direction (moved into the reach box), the sole at
+  (side kicks ``sidePrepareDistance``) behind the ball along the kick direction (moved into the reach box), the sole at
   ``backSwingHeight``, toes down by ``backSwingPitch``, hip extended and knee flexed;
 * execute: a swing in joint space, not a Cartesian line (through the IK, the joint speed
   limits cap a straight line at about 1 m/s at the ball). The swinging joints (front
@@ -59,6 +59,10 @@ PHASES = (LEAN, PREPARE, EXECUTE, PREPARE_BACK, LEAN_BACK)
 # a strike): the strike's end pose is held this long so the foot arrives there.
 EXECUTE_HOLD_S = 0.08
 _TORSO_YAW_STEPS = 4
+# The follow-through at most this many ticks: the servos lag about 2, and a slow swing
+# going on long would fold the leg at its joint limits.
+FOLLOW_TICKS_MAX = 6
+BACK_SWING_HEIGHT_MAX_M = 0.15  # the highest back-swing (the knee's way, see _plan)
 # Side kicks: the inner side's contact point this far ahead of the ankle (the foot reaches
 # 0.1 m ahead of it); far forward, so that a ball before the toes is still reached.
 SIDE_CONTACT_AHEAD_M = 0.06
@@ -112,6 +116,7 @@ class KickPlan:
     ball: tuple[float, float]
     foot_yaw: float
     prepare_ankle: tuple[float, float]  # kicking ankle at the back-swing
+    back_swing_height: float  # its sole above the floor
     end_foot: tuple[float, float, float, float, float]  # kicking sole after the follow-
     # through: x, y, z, yaw, pitch
     strike_speed: float  # m/s of the contact point at the ball (at most the leg's top speed)
@@ -231,7 +236,8 @@ class KickEngine:
 
         # The back-swing lies back along the kick's line, moved into the reach box (the
         # swing is no line anyway; the foot's yaw sets the direction).
-        prepare_c = self._reach(kicking, standing, along(-p.prepare_distance))[0]
+        back_distance = p.prepare_distance if kind == "front" else p.side_prepare_distance
+        prepare_c = self._reach(kicking, standing, along(-back_distance))[0]
         contact_c, clipped = self._reach(kicking, standing, along(0.0))
         # The strike is a joint-space swing (hip flexing, knee extending), not a Cartesian
         # line: the IK's straight line is capped by the joint speeds far below what the leg
@@ -240,9 +246,18 @@ class KickEngine:
         # (the servos lag: they still are at the ball), and go on for the follow-through;
         # the other joints move linearly over the same time.
         saved = self._joints
-        back = self._lean_pose(kind, (*prepare_c, p.back_swing_height, yaw,
-                                      p.back_swing_pitch), kicking)
         hit = self._lean_pose(kind, (*contact_c, p.strike_height, yaw, 0.0), kicking)
+        knee = nao.LEG_START[kicking] + 3
+        # A front kick's knee extends into the ball: where the contact pose needs the knee
+        # bent (a foot turned inwards), the back-swing goes higher (more knee) for that.
+        back_height = p.back_swing_height
+        while True:
+            back = self._lean_pose(kind, (*prepare_c, back_height, yaw, p.back_swing_pitch),
+                                   kicking)
+            if kind != "front" or back[knee] > hit[knee] \
+                    or back_height >= BACK_SWING_HEIGHT_MAX_M:
+                break
+            back_height = min(back_height + 0.01, BACK_SWING_HEIGHT_MAX_M)
         self._joints = saved
         swing = _swing_joints(kind, kicking)
         step = (p.strike_joint_speed if kind == "front" else p.strike_roll_speed) * self.dt
@@ -251,11 +266,11 @@ class KickEngine:
             step *= self.strike_speed / top_speed
         speed = min(self.strike_speed, top_speed)
         contact_ticks = _contact_ticks(back, hit, step, swing)
-        follow_ticks = max(2, round(p.follow_through / speed / self.dt))
+        follow_ticks = min(FOLLOW_TICKS_MAX, max(2, round(p.follow_through / speed / self.dt)))
         strike = contact_ticks + follow_ticks
         end = _swing(back, hit, step, swing, contact_ticks, strike)
         hold = self._ticks(EXECUTE_HOLD_S)
-        return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c,
+        return KickPlan(kind, kicking, direction, requested, ball, yaw, prepare_c, back_height,
                         self._sole(end, kicking), speed, step, contact_ticks, strike,
                         strike + hold, clipped, tuple(back.tolist()),
                         tuple(hit.tolist()))
@@ -392,7 +407,7 @@ class KickEngine:
                     else (first, second)
                 back = _smooth((u - 0.6) / 0.4)
                 z = p.lift_height * (0.3 * _smooth(u / 0.15) + 0.7 * _smooth((u - 0.2) / 0.3)) \
-                    if u < 0.6 else _lerp(p.lift_height, p.back_swing_height, back)
+                    if u < 0.6 else _lerp(p.lift_height, plan.back_swing_height, back)
                 foot = (_lerp(stand_k[0], plan.prepare_ankle[0], move_x),
                         _lerp(stand_k[1], plan.prepare_ankle[1], move_y), z,
                         plan.foot_yaw * move_y, p.back_swing_pitch * back)

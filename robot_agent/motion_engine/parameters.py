@@ -252,6 +252,7 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     back_swing_height: float  # m, kicking sole above the floor at the back-swing
     back_swing_pitch: float  # rad, kicking foot's toes down at the back-swing
     prepare_distance: float  # m, foot contact point to ball centre before the strike
+    side_prepare_distance: float  # m, the same for side kicks
     follow_through: float  # m, strike continues this far past the ball centre
     foot_contact_front: float  # m, front kick: contact point ahead of the ankle
     foot_contact_side: float  # m, side kick: contact point inwards of the ankle
@@ -286,7 +287,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 <= self.back_swing_height <= 0.15, "backSwingHeight", "in [0, 0.15] m")
         _check(0.0 <= self.back_swing_pitch <= 1.5, "backSwingPitch", "in [0, 1.5] rad")
         _check(0.0 <= self.max_reach_back <= 0.12, "maxReachBack", "in [0, 0.12] m")
-        _check(0.02 <= self.prepare_distance <= 0.2, "prepareDistance", "in [0.02, 0.2] m")
+        for key in ("prepare_distance", "side_prepare_distance"):
+            _check(0.02 <= getattr(self, key) <= 0.2, _camel(key), "in [0.02, 0.2] m")
         _check(0.0 <= self.follow_through <= 0.15, "followThrough", "in [0, 0.15] m")
         _check(0.0 <= self.foot_contact_front <= 0.1, "footContactFront", "in [0, 0.1] m")
         _check(0.0 <= self.foot_contact_side <= 0.05, "footContactSide", "in [0, 0.05] m")

@@ -179,6 +179,25 @@ def test_a_side_kick_swings_hip_roll_at_full_speed_into_the_ball():
     assert plan.strike_speed > 0.3
 
 
+@pytest.mark.parametrize("ball, direction_deg, raised", [((0.16, 0.05), 0.0, False),
+                                                       ((0.156, -0.06), 24.0, True)])
+def test_the_knee_extends_into_the_ball_a_foot_turned_inwards_swings_from_higher(
+        ball, direction_deg, raised):
+    direction = math.radians(direction_deg)
+    engine = _engine()
+    engine.start((ball[0] + 3.0 * math.cos(direction), ball[1] + 3.0 * math.sin(direction)))
+    frame = engine.tick(ball)
+    while frame.plan is None:
+        frame = engine.tick(ball)
+    plan = frame.plan
+    knee = nao.LEG_START[plan.kicking_side] + 3
+    assert plan.back_joints[knee] > plan.contact_joints[knee]  # extending at the ball
+    assert (plan.back_swing_height > KICK.back_swing_height) == raised
+    prepare = [frame] + [engine.tick(ball) for _ in range(round(KICK.prepare_duration / 0.01))]
+    assert prepare[-2].phase == PREPARE and prepare[-1].phase == EXECUTE
+    assert prepare[-2].joints == pytest.approx(plan.back_joints, abs=0.08)  # no jump
+
+
 def test_a_softer_kick_swings_slower():
     engine = _engine()
     hard = _play(engine, (3.15, 0.05), (0.15, 0.05))[-1].plan
