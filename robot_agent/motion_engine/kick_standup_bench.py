@@ -275,3 +275,9 @@ def measure_kick_and_standup(seed: int = 0, kicks: int = 20, standups: int = 10)
         "side_kick_falls": sum(r["fell"] for r in side),
         **standup,
     }
+
+
+def measure_kick(seed: int = 0, kicks: int = 20) -> dict:
+    """The kick figures alone: the same seeded kicks as :func:`measure_kick_and_standup`."""
+    figures = measure_kick_and_standup(seed, kicks, standups=0)
+    return {key: value for key, value in figures.items() if not key.startswith("standup")}

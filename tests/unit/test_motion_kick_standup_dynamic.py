@@ -110,6 +110,16 @@ def test_the_benchmark_reports_every_figure():
     assert figures["kick_distance_m_mean"] > 1.0
 
 
+@pytest.mark.slow
+def test_the_kick_benchmark_alone_gives_the_same_kicks():
+    figures = bench.measure_kick(seed=3, kicks=1)
+    assert not any(key.startswith("standup") for key in figures)
+    assert figures["kicks"] == figures["side_kicks"] == 1
+    assert figures["kick_falls"] == figures["side_kick_falls"] == 0
+    assert figures["kick_distance_m_mean"] > 1.0
+    assert figures["side_kick_distance_m_mean"] > 0.3
+
+
 @pytest.mark.parametrize("face_down", [True, False])
 def test_a_fallen_robot_put_back_on_its_feet_stays_up_without_a_stand_up(face_down):
     result = bench.referee_trial(face_down)
