@@ -208,23 +208,25 @@ def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = Non
     line = np.repeat(np.arange(len(counts)), counts)
     index_in_line = np.arange(line_start[-1]) - line_start[line]
     step = (end - start) / np.maximum(span, 1e-9)[:, None] * params.sample_step_px
-    pixels = np.rint(start[line] + index_in_line[:, None] * step[line])
-    np.clip(pixels, 0.0, (k.width_px - 1.0, k.height_px - 1.0), out=pixels)
-    u, v = pixels.T.astype(np.int32)
-    return ScanGrid(u, v, line_start, kind, line_angle, ground_points(camera, pixels),
-                    k.width_px, k.height_px)
+    # Per axis on flat arrays: cheaper than gathers and arithmetic on (N, 2) rows.
+    u = np.rint(start[line, 0] + index_in_line * step[line, 0])
+    v = np.rint(start[line, 1] + index_in_line * step[line, 1])
+    np.clip(u, 0.0, k.width_px - 1.0, out=u)
+    np.clip(v, 0.0, k.height_px - 1.0, out=v)
+    return ScanGrid(u.astype(np.int32), v.astype(np.int32), line_start, kind, line_angle,
+                    ground_points(camera, u, v), k.width_px, k.height_px)
 
 
-def ground_points(camera: CameraModel, pixels_px: np.ndarray) -> np.ndarray:
-    """(N, 2) ground point (camera model frame) of each pixel (N, 2), NaN where its ray
+def ground_points(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
+    """(N, 2) ground point (camera model frame) of each pixel (u, v), NaN where its ray
     does not go down to the ground."""
     inverse = np.linalg.inv(camera.ground_to_image_homography())
-    ground = pixels_px @ inverse[:, :2].T + inverse[:, 2]
+    x, y, w = (row[0] * u_px + row[1] * v_px + row[2] for row in inverse.tolist())
     horizon = camera.horizon_line()
-    below = (horizon.signed_distance_px(pixels_px) > 0.0) if horizon is not None \
-        else np.full(len(pixels_px), camera.camera_to_field[2, 0] < 0.0)
+    below = (horizon.a * u_px + horizon.b * v_px + horizon.c > 0.0) if horizon is not None \
+        else np.full(len(u_px), camera.camera_to_field[2, 0] < 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        points = ground[:, :2] / ground[:, 2:3]
+        points = np.column_stack([x / w, y / w])
     points[~below] = np.nan
     return points
 
