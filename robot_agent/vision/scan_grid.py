@@ -168,6 +168,22 @@ def _radial_segments(camera: CameraModel, params: ScanGridParameters,
     return start[keep][order], end[keep][order], angles[keep][order]
 
 
+def _clip_segment(start: tuple[float, float], end: tuple[float, float], width_px: int,
+                  height_px: int) -> tuple[float, float]:
+    """_clip_segments for one segment in plain floats (a few lines: numpy costs more)."""
+    t0, t1 = 0.0, 1.0
+    for s, e, high in ((start[0], end[0], width_px - 1.0), (start[1], end[1], height_px - 1.0)):
+        delta = e - s
+        for p, q in ((-delta, s), (delta, high - s)):
+            if p < 0.0:
+                t0 = max(t0, q / p)
+            elif p > 0.0:
+                t1 = min(t1, q / p)
+            elif q < 0.0:
+                return t0, -1.0
+    return t0, t1
+
+
 def _horizontal_segments(camera: CameraModel, params: ScanGridParameters,
                          ) -> tuple[np.ndarray, np.ndarray]:
     """Lines parallel to the horizon at the given offsets, clipped to the image."""
@@ -175,19 +191,26 @@ def _horizontal_segments(camera: CameraModel, params: ScanGridParameters,
     if horizon is None or not params.horizontal_offsets_px:
         return np.empty((0, 2)), np.empty((0, 2))
     k = camera.intrinsics
-    normal = np.array([horizon.a, horizon.b])
-    along = np.array([horizon.b, -horizon.a])  # left to right when the ground is below
-    centre = np.array([(k.width_px - 1) / 2.0, (k.height_px - 1) / 2.0])
-    offsets = np.asarray(params.horizontal_offsets_px, float)
-    # Points with a u + b v + c = offset, nearest to the image centre.
-    base = centre + (offsets - horizon.signed_distance_px(centre))[:, None] * normal
+    a, b = horizon.a, horizon.b
+    along = (b, -a)  # left to right when the ground is below
+    centre_u, centre_v = (k.width_px - 1) / 2.0, (k.height_px - 1) / 2.0
+    centre_distance = a * centre_u + b * centre_v + horizon.c
     reach = float(k.width_px + k.height_px)
-    start, end = base - reach * along, base + reach * along
-    t0, t1 = _clip_segments(start, end, k.width_px, k.height_px)
-    delta = end - start
-    start, end = start + t0[:, None] * delta, start + t1[:, None] * delta
-    keep = (t1 > t0) & (np.abs(end - start).max(axis=1) >= params.min_line_length_px)
-    return start[keep], end[keep]
+    starts, ends = [], []
+    for offset in params.horizontal_offsets_px:
+        # The point with a u + b v + c = offset nearest to the image centre.
+        shift = offset - centre_distance
+        base = (centre_u + shift * a, centre_v + shift * b)
+        start = (base[0] - reach * along[0], base[1] - reach * along[1])
+        end = (base[0] + reach * along[0], base[1] + reach * along[1])
+        t0, t1 = _clip_segment(start, end, k.width_px, k.height_px)
+        first, last = ((start[0] + t * (end[0] - start[0]), start[1] + t * (end[1] - start[1]))
+                       for t in (t0, t1))
+        if t1 > t0 and max(abs(last[0] - first[0]), abs(last[1] - first[1])) \
+                >= params.min_line_length_px:
+            starts.append(first)
+            ends.append(last)
+    return np.array(starts, float).reshape(-1, 2), np.array(ends, float).reshape(-1, 2)
 
 
 def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = None) -> ScanGrid:
@@ -220,8 +243,18 @@ def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = Non
 def ground_points(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
     """(N, 2) ground point (camera model frame) of each pixel (u, v), NaN where its ray
     does not go down to the ground."""
-    inverse = np.linalg.inv(camera.ground_to_image_homography())
-    x, y, w = (row[0] * u_px + row[1] * v_px + row[2] for row in inverse.tolist())
+    # The ray of pixel (u, v, 1) in the frame is M (u, v, 1) with M = R K^-1; it meets the
+    # ground at o + t r with t = -o_z / r_z, in homogeneous form (o_x r_z - o_z r_x,
+    # o_y r_z - o_z r_y, r_z): the inverse of the ground-to-image homography up to scale.
+    k = camera.intrinsics
+    rotation = camera.camera_to_field[:3, :3].tolist()
+    ox, oy, oz = camera.camera_to_field[:3, 3].tolist()
+    fx, fy, cx, cy = k.focal_x_px, k.focal_y_px, k.principal_x_px, k.principal_y_px
+    # Camera ray (1, (cx - u) / fx, (cy - v) / fy): coefficients of u, v and 1 per row.
+    ray = [(-r[1] / fx, -r[2] / fy, r[0] + r[1] * cx / fx + r[2] * cy / fy) for r in rotation]
+    rows = [tuple(ox * z - oz * x for x, z in zip(ray[0], ray[2])),
+            tuple(oy * z - oz * y for y, z in zip(ray[1], ray[2])), ray[2]]
+    x, y, w = (row[0] * u_px + row[1] * v_px + row[2] for row in rows)
     horizon = camera.horizon_line()
     below = (horizon.a * u_px + horizon.b * v_px + horizon.c > 0.0) if horizon is not None \
         else np.full(len(u_px), camera.camera_to_field[2, 0] < 0.0)
