@@ -102,8 +102,7 @@ def _clip_segments(start_px: np.ndarray, end_px: np.ndarray, width_px: int, heig
     delta = end_px - start_px
     p = np.concatenate([-delta, delta], axis=1)  # (K, 4): u >= 0, v >= 0, u <= W-1, v <= H-1
     q = np.concatenate([start_px, np.array([width_px - 1.0, height_px - 1.0]) - start_px], axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = q / p
+    ratio = np.divide(q, p, out=np.zeros_like(q), where=p != 0.0)  # used where p != 0 only
     t0 = np.max(np.where(p < 0.0, ratio, 0.0), axis=1, initial=0.0)
     t1 = np.min(np.where(p > 0.0, ratio, 1.0), axis=1, initial=1.0)
     outside = np.any((p == 0.0) & (q < 0.0), axis=1)
@@ -157,8 +156,12 @@ def _radial_segments(camera: CameraModel, params: ScanGridParameters,
     keep = r_near < r_far
     angles, direction_camera, r_near, r_far = angles[keep], direction_camera[keep], \
         r_near[keep], r_far[keep]
-    near_pixels, _ = camera.camera_to_pixel(foot_camera + r_near[:, None] * direction_camera)
-    far_pixels, _ = camera.camera_to_pixel(foot_camera + r_far[:, None] * direction_camera)
+    # Both ends in one projection; every end is at least _NEAR_DEPTH_MM in front.
+    ends = foot_camera + np.stack([r_near, r_far])[..., None] * direction_camera  # (2, K, 3)
+    depth = ends[..., 0]
+    near_pixels, far_pixels = np.stack(
+        [k.principal_x_px - k.focal_x_px * ends[..., 1] / depth,
+         k.principal_y_px - k.focal_y_px * ends[..., 2] / depth], axis=-1)
     t0, t1 = _clip_segments(near_pixels, far_pixels, k.width_px, k.height_px)
     delta = far_pixels - near_pixels
     start, end = near_pixels + t0[:, None] * delta, near_pixels + t1[:, None] * delta
