@@ -19,6 +19,7 @@ thresholds are ratios of the field's brightness: 30 % darker light needs no reca
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -84,31 +85,62 @@ def _features(channels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return b + g + r, g - blue_red, high - low
 
 
+def _int_bound(value: float, at_least: bool) -> int:
+    """The integer bound equivalent to comparing int16 features with ``value``
+    (x >= v iff x >= ceil(v), x <= v iff x <= floor(v)), kept within int16."""
+    bound = math.ceil(value) if at_least else math.floor(value)
+    return max(-32768, min(32767, bound))
+
+
+class RelativeRule:
+    """The colour rule's thresholds at one field colour, as integers where the features
+    are (comparing int16 arrays with ints avoids a float copy per comparison)."""
+
+    def __init__(self, field_bgr, params: ColorRuleParameters) -> None:
+        blue, green, red = (float(c) for c in np.asarray(field_bgr, np.float64).reshape(3))
+        field_brightness3 = blue + green + red
+        low, high = params.field_brightness_ratio_range
+        dark_scale = field_brightness3 / float(sum(params.field_bgr))
+        self.min_field_greenness = _int_bound(
+            params.field_min_greenness_ratio * (green - max(blue, red)), True)
+        self.min_field_brightness3 = _int_bound(low * field_brightness3, True)
+        self.max_field_brightness3 = _int_bound(high * field_brightness3, False)
+        self.min_white_brightness3 = _int_bound(
+            params.white_min_brightness_ratio * field_brightness3, True)
+        self.white_saturation_ratio = params.white_max_saturation_ratio
+        self.max_black_brightness3 = _int_bound(
+            params.black_max_brightness_ratio * field_brightness3, False)
+        self.max_black_saturation = _int_bound(params.black_max_saturation_levels * dark_scale,
+                                               False)
+
+    def classify(self, features: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        brightness3, greenness, saturation = features
+        classes = np.full(len(brightness3), OTHER, np.uint8)
+        is_field = ((greenness >= self.min_field_greenness)
+                    & (brightness3 >= self.min_field_brightness3)
+                    & (brightness3 <= self.max_field_brightness3))
+        is_white = ((brightness3 >= self.min_white_brightness3)
+                    & (3.0 * saturation <= self.white_saturation_ratio * brightness3))
+        is_black = ((brightness3 <= self.max_black_brightness3)
+                    & (saturation <= self.max_black_saturation))
+        classes[is_black] = BLACK
+        classes[is_white] = WHITE
+        classes[is_field] = FIELD
+        return classes
+
+
+def features_of(samples_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rule's features (flat, see _features) of uint8 samples (..., 3)."""
+    return _features(np.asarray(samples_bgr).reshape(-1, 3).astype(np.int16))
+
+
 def classify_relative(samples_bgr: np.ndarray, field_bgr, params: ColorRuleParameters,
                       features: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
                       ) -> np.ndarray:
     """The colour rule against the field colour ``field_bgr`` (any float BGR triple);
     ``features`` of the samples when the caller has them already."""
-    if features is None:
-        features = _features(np.asarray(samples_bgr).reshape(-1, 3).astype(np.int16))
-    brightness3, greenness, saturation = features
-    field = np.asarray(field_bgr, np.float64)
-    field_brightness3 = float(field.sum())
-    field_greenness = float(field[1] - max(field[0], field[2]))
-    low, high = params.field_brightness_ratio_range
-    classes = np.full(len(brightness3), OTHER, np.uint8)
-    is_field = ((greenness >= params.field_min_greenness_ratio * field_greenness)
-                & (brightness3 >= low * field_brightness3)
-                & (brightness3 <= high * field_brightness3))
-    is_white = ((brightness3 >= params.white_min_brightness_ratio * field_brightness3)
-                & (3.0 * saturation <= params.white_max_saturation_ratio * brightness3))
-    dark_scale = field_brightness3 / float(np.sum(params.field_bgr))
-    is_black = ((brightness3 <= params.black_max_brightness_ratio * field_brightness3)
-                & (saturation <= params.black_max_saturation_levels * dark_scale))
-    classes[is_black] = BLACK
-    classes[is_white] = WHITE
-    classes[is_field] = FIELD
-    return classes
+    return RelativeRule(field_bgr, params).classify(
+        features_of(samples_bgr) if features is None else features)
 
 
 class ColorTableClassifier:

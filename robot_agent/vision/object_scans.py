@@ -21,7 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_agent.hardware.camera.camera_model import CameraModel
-from robot_agent.vision.color_classifier import FIELD, ColorRuleParameters, classify_relative
+from robot_agent.vision.color_classifier import (
+    FIELD,
+    ColorRuleParameters,
+    RelativeRule,
+    features_of,
+)
 from robot_agent.vision.scan_grid import RADIAL, ScanGrid
 
 Cov = tuple[float, float, float]
@@ -34,6 +39,7 @@ class PixelClassifier:
     def __init__(self, field_bgr: np.ndarray, rule: ColorRuleParameters) -> None:
         self.field_bgr = field_bgr
         self.rule = rule
+        self._thresholds = RelativeRule(field_bgr, rule)  # once per image, not per call
 
     @classmethod
     def for_image(cls, image_bgr: np.ndarray, grid: ScanGrid, classes: np.ndarray,
@@ -46,9 +52,13 @@ class PixelClassifier:
         colours = image_bgr[grid.v_px[field], grid.u_px[field]].astype(np.float32)
         return cls(colours.mean(axis=0), rule)
 
-    def classify(self, pixels_bgr: np.ndarray) -> np.ndarray:
-        """Class ids (FIELD, WHITE, BLACK, OTHER) of pixels (..., 3) uint8."""
-        flat = classify_relative(pixels_bgr.reshape(-1, 3), self.field_bgr, self.rule)
+    def classify(self, pixels_bgr: np.ndarray,
+                 features: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                 ) -> np.ndarray:
+        """Class ids (FIELD, WHITE, BLACK, OTHER) of pixels (..., 3) uint8; ``features``
+        (color_classifier.features_of) when the caller has them already."""
+        flat = self._thresholds.classify(features_of(pixels_bgr) if features is None
+                                         else features)
         return flat.reshape(pixels_bgr.shape[:-1])
 
     def saturation_ratio(self, pixels_bgr: np.ndarray) -> np.ndarray:
