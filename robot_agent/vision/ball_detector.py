@@ -162,7 +162,7 @@ class BallDetector:
         middle, radius, ratio = middle[keep], radius[keep], ratio[keep]
         order = np.argsort(np.abs(np.log(ratio)), kind="stable")[: 4 * p.max_candidates]
         middle, radius = middle[order], radius[order]
-        chosen = _greedy_apart(middle, radius)[: p.max_candidates]
+        chosen = _greedy_apart(middle, radius, p.max_candidates)
         return middle[chosen], radius[chosen]
 
     # ----------------------------------------------------------------- shape
@@ -214,10 +214,8 @@ class BallDetector:
         noise turn small black patches grey)."""
         inner = centres[:, None, :] + radii[:, None, None] * _INTERIOR  # (K, 25, 2)
         colours, inside = read_pixels(image_bgr, inner)
-        classes = pixels.classify(colours)
-        values = colours.astype(np.float32)
-        brightness = values.mean(axis=-1)
-        saturation = values.max(axis=-1) - values.min(axis=-1)
+        classes, brightness3, saturation = pixels.classify_features(colours)
+        brightness = brightness3.astype(np.float32) / 3  # float32 as the channel mean
         white_level = np.where(inside, brightness, 0.0).max(axis=1, keepdims=True)
         grey_dark = ((saturation <= np.maximum(40.0, 0.3 * brightness))
                      & (brightness <= self.params.patch_brightness_ratio * white_level))
@@ -247,7 +245,7 @@ class BallDetector:
         positions, valid = camera.back_project_pixel_to_ground(centres, p.ball_radius_mm)
         order = np.argsort(-radii, kind="stable")  # nearest (largest) first
         order = order[valid[order]]
-        kept = order[_greedy_apart(centres[order], radii[order])][: p.max_balls]
+        kept = order[_greedy_apart(centres[order], radii[order], p.max_balls)]
         covariances = ground_covariance(camera, centres[kept], p.ball_radius_mm,
                                         (p.centre_sigma_px, p.centre_sigma_px),
                                         p.covariance_floor_mm)
@@ -257,12 +255,15 @@ class BallDetector:
             for i, covariance in zip(kept.tolist(), covariances)))
 
 
-def _greedy_apart(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Indices of the points kept in order, each farther than a kept one's radius from it."""
+def _greedy_apart(centres: np.ndarray, radii: np.ndarray, limit: int) -> np.ndarray:
+    """Indices of the first ``limit`` points kept in order, each farther than a kept one's
+    radius from it."""
     distance = np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
     suppressed = np.zeros(len(centres), bool)
     kept = []
     for index in range(len(centres)):
+        if len(kept) == limit:
+            break
         if not suppressed[index]:
             kept.append(index)
             suppressed |= distance[index] <= radii[index]

@@ -276,14 +276,14 @@ class GoalPostDetector:
         probes = (centres[:, :, None, :] + (half[:, None, None] * offsets)[..., None]
                   * across[:, None, None, :])  # (K, L, W, 2)
         colours, inside = read_pixels(image_bgr, probes)
-        classes = pixels.classify(colours)
+        classes, _, saturation = pixels.classify_features(colours)
         white = (classes == WHITE) & inside
         middle = _WIDTH_PROBE_SAMPLES // 2
         left, right = _run_around(white, middle)
         spacing = (2.0 * half / (_WIDTH_PROBE_SAMPLES - 1))[:, None]
         clean = (left > 0) & (right < _WIDTH_PROBE_SAMPLES - 1) & white[..., middle]
-        jersey = inside & (classes != FIELD) & (
-            (classes == BLACK) | (pixels.saturation_ratio(colours) >= self.params.jersey_saturation))
+        saturated = pixels.saturation_ratio(saturation) >= self.params.jersey_saturation
+        jersey = inside & (classes != FIELD) & ((classes == BLACK) | saturated)
         return ((right - left + 1) * spacing, (0.5 * (left + right) - middle) * spacing, clean,
                 jersey.any(axis=(1, 2)))
 

@@ -52,21 +52,24 @@ class PixelClassifier:
         colours = image_bgr[grid.v_px[field], grid.u_px[field]].astype(np.float32)
         return cls(colours.mean(axis=0), rule)
 
-    def classify(self, pixels_bgr: np.ndarray,
-                 features: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                 ) -> np.ndarray:
-        """Class ids (FIELD, WHITE, BLACK, OTHER) of pixels (..., 3) uint8; ``features``
-        (color_classifier.features_of) when the caller has them already."""
-        flat = self._thresholds.classify(features_of(pixels_bgr) if features is None
-                                         else features)
-        return flat.reshape(pixels_bgr.shape[:-1])
+    def classify(self, pixels_bgr: np.ndarray) -> np.ndarray:
+        """Class ids (FIELD, WHITE, BLACK, OTHER) of pixels (..., 3) uint8."""
+        return self._thresholds.classify(features_of(pixels_bgr)).reshape(pixels_bgr.shape[:-1])
 
-    def saturation_ratio(self, pixels_bgr: np.ndarray) -> np.ndarray:
-        """Saturation (max - min channel) of pixels (..., 3) over the field's: jerseys are
-        about as saturated as the carpet, walls, nets and the floor much less."""
-        values = pixels_bgr.astype(np.float32)
+    def classify_features(self, pixels_bgr: np.ndarray,
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Class ids, brightness times 3 and saturation (int16) of pixels (..., 3), each
+        shaped like the pixels: callers that need the features too do not recompute them."""
+        brightness3, greenness, saturation = features_of(pixels_bgr)
+        shape = pixels_bgr.shape[:-1]
+        return (self._thresholds.classify((brightness3, greenness, saturation)).reshape(shape),
+                brightness3.reshape(shape), saturation.reshape(shape))
+
+    def saturation_ratio(self, saturation_levels: np.ndarray) -> np.ndarray:
+        """Saturation (max - min channel, from classify_features) over the field's: jerseys
+        are about as saturated as the carpet, walls, nets and the floor much less."""
         field = float(self.field_bgr.max() - self.field_bgr.min())
-        return (values.max(axis=-1) - values.min(axis=-1)) / max(field, 1.0)
+        return saturation_levels.astype(np.float32) / max(field, 1.0)
 
 
 def read_pixels(image_bgr: np.ndarray, points_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -183,9 +183,9 @@ class RobotDetector:
         image_points, in_front = camera.project_field_to_pixel(points.reshape(rows, -1, 3))
         colours, inside = read_pixels(image_bgr, image_points)
         inside &= in_front
-        classes = pixels.classify(colours)
+        classes, _, saturation = pixels.classify_features(colours)
         jersey = inside & (classes != FIELD) & (
-            (classes == BLACK) | (pixels.saturation_ratio(colours) >= p.jersey_saturation))
+            (classes == BLACK) | (pixels.saturation_ratio(saturation) >= p.jersey_saturation))
         white = (inside & (classes == WHITE)).reshape(rows, columns, -1)
         body = inside & (classes != FIELD)
         heights = np.tile(z, columns)
