@@ -133,7 +133,7 @@ class GoalPostDetector:
         (or out of the image)."""
         p = self.params
         white = classes == WHITE
-        points = []
+        chosen_samples = []  # sample indices, in the order of preference
         for line in np.flatnonzero(grid.line_kind == HORIZONTAL).tolist():
             a, b = grid.line_start[line], grid.line_start[line + 1]
             w = np.concatenate([[False], white[a:b], [False]]).astype(np.int8)
@@ -143,8 +143,7 @@ class GoalPostDetector:
             starts, ends = starts[long], ends[long]
             inset = np.minimum(2, (ends - starts) // 2)
             # The middle, and both ends: a net may join both posts' runs into one.
-            for chosen in ((starts + ends) // 2, starts + inset, ends - inset):
-                points.append(np.column_stack([grid.u_px[chosen], grid.v_px[chosen]]))
+            chosen_samples += [(starts + ends) // 2, starts + inset, ends - inset]
         rising = runs.field_before & white[runs.first] & (runs.last > runs.first)
         first, last = runs.first[rising], runs.last[rising]
         distance = np.hypot(*(grid.ground_robot_mm[first]
@@ -152,13 +151,15 @@ class GoalPostDetector:
         tall = mean_focal_px(camera) * p.post_height_mm / np.maximum(distance, 1.0)
         length = np.hypot(grid.u_px[last] - grid.u_px[first], grid.v_px[last] - grid.v_px[first])
         at_border = last == grid.line_start[runs.line[rising] + 1] - 1  # cut by the image
-        second = first[(length >= tall / 3.0) | at_border] + 1
-        points.append(np.column_stack([grid.u_px[second], grid.v_px[second]]))
-        points = np.vstack(points).astype(float)
+        chosen_samples.append(first[(length >= tall / 3.0) | at_border] + 1)
+        samples = np.concatenate(chosen_samples)
+        points = np.column_stack([grid.u_px[samples], grid.v_px[samples]]).astype(float)
         chosen: list[int] = []
-        for index in range(len(points)):
-            if all(abs(points[index, 0] - points[j, 0]) > p.merge_px for j in chosen):
+        kept_u: list[float] = []
+        for index, u in enumerate(points[:, 0].tolist()):  # plain floats: a Python loop
+            if all(abs(u - other) > p.merge_px for other in kept_u):
                 chosen.append(index)
+                kept_u.append(u)
                 if len(chosen) == p.max_candidates:
                     break
         return points[chosen]

@@ -78,9 +78,9 @@ def read_pixels(image_bgr: np.ndarray, points_px: np.ndarray) -> tuple[np.ndarra
     u = np.rint(points_px[..., 0])
     v = np.rint(points_px[..., 1])
     inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)  # False for NaN
-    u[~inside] = 0
-    v[~inside] = 0
-    return image_bgr[v.astype(np.intp), u.astype(np.intp)], inside
+    # One flat index (pixel 0 outside): a single take is cheaper than 2D fancy indexing.
+    index = np.where(inside, v * width + u, 0.0).astype(np.intp)
+    return np.take(image_bgr.reshape(-1, image_bgr.shape[2]), index, axis=0), inside
 
 
 @dataclass(frozen=True)

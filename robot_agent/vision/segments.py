@@ -110,11 +110,15 @@ def _upper_hull(points_px: np.ndarray) -> np.ndarray:
     hull = points_px[indices].astype(float)
     if len(hull) < 3:
         return hull[np.argsort(hull[:, 0], kind="stable")]
-    left = int(np.lexsort((hull[:, 1], hull[:, 0]))[0])
-    right = int(np.lexsort((hull[:, 1], -hull[:, 0]))[0])
-    rolled = np.roll(hull, -left, axis=0)
-    split = (right - left) % len(hull)
+    # A few dozen vertices: plain lists are cheaper than numpy calls here.
+    rows = hull.tolist()
+    count = len(rows)
+    left = min(range(count), key=lambda i: (rows[i][0], rows[i][1]))  # leftmost, then top
+    right = min(range(count), key=lambda i: (-rows[i][0], rows[i][1]))
+    rolled = rows[left:] + rows[:left]
+    split = (right - left) % count
     forward = rolled[:split + 1]
-    backward = np.vstack([rolled[:1], rolled[split:][::-1]])
-    upper = forward if forward[:, 1].mean() <= backward[:, 1].mean() else backward
-    return upper
+    backward = rolled[:1] + rolled[split:][::-1]
+    def mean_v(chain: list[list[float]]) -> float:
+        return sum(point[1] for point in chain) / len(chain)
+    return np.array(forward if mean_v(forward) <= mean_v(backward) else backward, float)
