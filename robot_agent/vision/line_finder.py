@@ -4,6 +4,8 @@
    both sides (a short blurred transition allowed) and a ground extent that a 50 mm line
    crossed at a shallow angle can have. The point is the run's centre: the midpoint of a
    chord through a band lies on the band's centre line, whatever the crossing angle.
+   A run of one or two "other" samples right between field samples is a faint point: a
+   far line that noise and blur have lifted out of white (its fragment ends stay open).
 2. Chains: points linked in scan-line order (left to right, each line near to far) to the
    active chain whose last point is nearest on the ground, within a gap and without a
    sharp turn in the image: one pass, linear in the points.
@@ -14,8 +16,10 @@
    Collinear line fragments are merged when their union still fits.
 4. Centre circle: Levenberg-Marquardt (scipy least_squares, method "lm") of the centre
    on all circle-fragment points in the robot frame, radius fixed to the rule's, each
-   residual scaled by the point's expected ground error; oriented by a line fragment
-   through the centre (the halfway line), which also gives its two X crossings.
+   residual scaled by the point's expected ground error (a generous bound: a real rim
+   fits to a fraction of it, noisy far points of straight lines only loosely); oriented by
+   a line fragment through the centre (the halfway line), which also gives its two X
+   crossings.
 5. Crossings: pairs of roughly perpendicular line fragments; where their intersection lies
    on each (near an end, or inside) gives L (end-end), T (end-inside) or X (inside-inside);
    an end at the image border or too far to be sure makes the kind "unknown".
@@ -57,6 +61,8 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
 
     max_point_extent_mm: float = 700.0  # ground length of a white run that is a line point
     max_transition_samples: int = 3  # "other" samples allowed between white and field (blur)
+    max_faint_samples: int = 2  # a run this short of "other" right between field samples is a
+    # line point too (a far, thin line that blur and noise lift out of white)
     max_link_mm: float = 450.0  # ground gap between consecutive points of a chain
     max_link_angle_deg: float = 20.0  # chains do not reach back further (ground bearing)
     max_turn_deg: float = 35.0  # image turn between consecutive chain steps
@@ -71,7 +77,7 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     circle_vote_gate_mm: float = 250.0  # centre votes this close (plus the error fraction) agree
     circle_min_points: int = 8  # circle fit: at least this many points ...
     circle_min_arc_deg: float = 40.0  # circle fit: the points span at least this arc
-    circle_max_rms: float = 3.0  # circle fit: RMS of the scaled residuals
+    circle_max_rms: float = 0.4  # circle fit: RMS of the scaled residuals (a real rim: <= 0.3)
     middle_line_max_offset_mm: float = 200.0  # halfway line passes this close to the centre
     group_angle_deg: float = 6.0  # fragments of one field line: directions this close
     group_offset_mm: float = 60.0  # ... ends this close to the longest one's line
@@ -127,6 +133,7 @@ class LinePoints:
     ground_robot_mm: np.ndarray  # (P, 2)
     run_mm: np.ndarray | None = None  # (P,) ground length of the white run
     step_mm: np.ndarray | None = None  # (P,) ground length of one sample there
+    faint: np.ndarray | None = None  # (P,) bool: from an "other" run, not a white one
 
     def __len__(self) -> int:
         return len(self.line)
@@ -227,23 +234,25 @@ def line_points(grid: ScanGrid, segments: Segments, boundary: FieldBoundary,
     count = len(segments)
     if count < 3:
         return LinePoints(np.empty(0, np.int64), np.empty((0, 2)), np.empty((0, 2)),
-                          np.empty(0), np.empty(0))
+                          np.empty(0), np.empty(0), np.empty(0, bool))
     cls, line, length = segments.cls, segments.line, segments.length
     index = np.arange(count)
 
-    def neighbour_is_field(step: int) -> np.ndarray:
-        """The neighbouring segment (step -1 before, +1 after) is field, or a short
-        transition followed by field, on the same scan line."""
+    def neighbour_is_field(step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(the neighbouring segment, step -1 before, +1 after, is field on the same scan
+        line; ... or a short transition followed by field)."""
         first = np.clip(index + step, 0, count - 1)
         second = np.clip(index + 2 * step, 0, count - 1)
-        direct = (cls[first] == FIELD_CLASS) & (line[first] == line)
+        direct = (cls[first] == FIELD_CLASS) & (line[first] == line) & (first != index)
         via = ((cls[first] == OTHER) & (length[first] <= params.max_transition_samples)
                & (line[first] == line) & (cls[second] == FIELD_CLASS) & (line[second] == line))
-        return (direct | via) & (first != index)
+        return direct, direct | (via & (first != index))
 
-    candidate = ((cls == WHITE) & (grid.line_kind[line] == RADIAL)
-                 & (segments.end - 1 <= boundary.last_field_sample[line])
-                 & neighbour_is_field(-1) & neighbour_is_field(1))
+    (before_direct, before), (after_direct, after) = neighbour_is_field(-1), neighbour_is_field(1)
+    white = (cls == WHITE) & before & after
+    faint = ((cls == OTHER) & (length <= params.max_faint_samples) & before_direct & after_direct)
+    candidate = ((white | faint) & (grid.line_kind[line] == RADIAL)
+                 & (segments.end - 1 <= boundary.last_field_sample[line]))
     chosen = np.flatnonzero(candidate)
     first, last = segments.start[chosen], segments.end[chosen] - 1
     ground = grid.ground_robot_mm
@@ -253,7 +262,8 @@ def line_points(grid: ScanGrid, segments: Segments, boundary: FieldBoundary,
     pixel = 0.5 * (np.column_stack([grid.u_px[first], grid.v_px[first]])
                    + np.column_stack([grid.u_px[last], grid.v_px[last]])).astype(float)
     step = np.hypot(*(ground[last + 1] - ground[last]).T)  # the next sample is field, same line
-    return LinePoints(line[chosen], pixel, 0.5 * (ground[first] + ground[last]), extent, step)
+    return LinePoints(line[chosen], pixel, 0.5 * (ground[first] + ground[last]), extent, step,
+                      cls[chosen] == OTHER)
 
 
 # --------------------------------------------------------------------------- 2. chains
@@ -386,22 +396,28 @@ def split_fragments(chain: np.ndarray, points: LinePoints, params: LineFinderPar
 def make_fragments(parts: list[np.ndarray], points: LinePoints, camera: CameraModel,
                    params: LineFinderParameters) -> list[LineFragment]:
     """Ends = the extreme points projected on the image fit, back-projected to the ground
-    (all fragments in one back-projection); too short ones are dropped."""
+    (all fragments in one back-projection); too short ones are dropped. An end at a faint
+    point is open: the line is at the edge of what the classifier sees there and may go
+    on unseen."""
     if not parts:
         return []
-    ends_px = []
+    ends_px, faint_end = [], []
     for part in parts:
         pixels = points.pixel_px[part]
         centroid, direction, _ = _image_line_fit(pixels)
         along = (pixels - centroid) @ direction
         ends_px += [centroid + along.min() * direction, centroid + along.max() * direction]
+        if points.faint is not None:
+            faint_end += [bool(points.faint[part[np.argmin(along)]]),
+                          bool(points.faint[part[np.argmax(along)]])]
     ends_px = np.array(ends_px)
     ground, valid = camera.back_project_pixel_to_ground(ends_px)
     k = camera.intrinsics
     margin = params.open_border_px
     open_end = ((ends_px[:, 0] < margin) | (ends_px[:, 1] < margin)
                 | (ends_px[:, 0] > k.width_px - 1 - margin) | (ends_px[:, 1] > k.height_px - 1 - margin)
-                | (np.hypot(ground[:, 0], ground[:, 1]) > params.max_sure_distance_mm)).tolist()
+                | (np.hypot(ground[:, 0], ground[:, 1]) > params.max_sure_distance_mm)
+                | (np.array(faint_end, bool) if faint_end else False)).tolist()
     length = np.hypot(*(ground[1::2, :2] - ground[0::2, :2]).T)
     keep = valid[0::2] & valid[1::2] & (length >= params.min_line_length_mm)
     return [LineFragment(part, ground[2 * i, :2], ground[2 * i + 1, :2], open_end[2 * i],

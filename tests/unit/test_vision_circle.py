@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_agent.hardware.camera import CameraScene
+from robot_agent.hardware.camera import CameraImageParameters, CameraScene
 from robot_agent.vision.line_finder import LineFinderParameters, fit_center_circle, is_circle_fragment
 
 PARAMS = LineFinderParameters()
@@ -36,6 +36,17 @@ def test_short_arcs_and_wrong_radii_are_refused():
     assert fit_center_circle(small, RADIUS, PARAMS) is None  # a 375 mm circle does not fit
 
 
+def test_noisy_far_points_along_a_straight_line_are_no_circle():
+    # Far line points near the horizon scatter by tens of mm: a fixed-radius circle
+    # through them fits within their (generous) expected error, but not tightly.
+    rng = np.random.default_rng(0)
+    line = np.column_stack([4000.0 + rng.normal(0.0, 60.0, 12), np.linspace(-600.0, 600.0, 12)])
+    assert fit_center_circle(line, RADIUS, PARAMS) is None
+    assert fit_center_circle(line, RADIUS, LineFinderParameters(circle_max_rms=3.0)) is not None
+    arc = _arc((4000.0, 0.0), 130.0, 230.0, count=12, noise_mm=20.0)
+    assert fit_center_circle(arc, RADIUS, PARAMS) is not None
+
+
 def test_wider_arcs_give_smaller_covariance():
     narrow = fit_center_circle(_arc((1500.0, 0.0), 150.0, 210.0, noise_mm=10.0), RADIUS, PARAMS)
     wide = fit_center_circle(_arc((1500.0, 0.0), 90.0, 270.0, noise_mm=10.0), RADIUS, PARAMS)
@@ -62,3 +73,22 @@ def test_rendered_centre_circle_is_found_within_100_mm_at_2_m():
         truth = np.array([c * -x + s * -y, -s * -x + c * -y])
         assert np.hypot(*(result.circle.centre_robot_mm - truth)) < 100.0
         assert result.circle.covariance_robot_mm2[0] > 0.0
+
+
+@pytest.mark.parametrize("x,y,theta", [(-4200.0, 500.0, -0.1), (0.0, -4300.0, math.pi / 2),
+                                       (3000.0, 3000.0, -0.75 * math.pi)])
+def test_far_circle_in_noise_and_blur_is_found_from_faint_points(x, y, theta):
+    """At 4.2-4.3 m a vertical 3 px blur and noise turn most of the thin rim from white
+    into "other": the faint line points still find the circle."""
+    from test_vision_lines import _find
+
+    scene = CameraScene(x, y, theta, head_pitch_rad=0.0)
+    image = CameraImageParameters(noise_sigma_levels=6.0, motion_blur_px=3.0,
+                                  motion_blur_direction_deg=90.0)
+    result = _find(scene, image_params=image)
+    assert result.circle is not None
+    c, s = math.cos(theta), math.sin(theta)
+    truth = np.array([c * -x + s * -y, -s * -x + c * -y])
+    assert np.hypot(*(result.circle.centre_robot_mm - truth)) < 150.0
+    assert _find(scene, image_params=image,
+                 params=LineFinderParameters(max_faint_samples=0)).circle is None

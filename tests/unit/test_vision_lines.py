@@ -15,6 +15,7 @@ from robot_agent.vision.line_finder import (
     fits_line,
     line_points,
     link_chains,
+    make_fragments,
     merge_fragments,
     split_fragments,
 )
@@ -51,6 +52,42 @@ def test_line_points_need_field_on_both_sides_inside_the_boundary():
     assert points.ground_robot_mm[0] == pytest.approx([1025.0, 0.0])
     assert points.ground_robot_mm[1] == pytest.approx([1020.0, 0.0])  # the white sample only
     assert points.pixel_px[0] == pytest.approx([0.0, 197.5])
+
+
+def test_short_other_runs_between_field_are_faint_line_points():
+    f, w, o = FIELD, WHITE, OTHER
+    runs = [[f, f, o, f, f, f, f, f],  # a far thin line blurred out of white: a faint point
+            [f, f, o, o, f, f, f, f],  # still thin enough
+            [f, f, o, o, o, f, f, f],  # too wide for a faint line: no
+            [f, f, o, w, f, f, f, f]]  # white with a blurred edge: a plain point
+    ground = np.array([[1000.0 + 10.0 * i, 0.0] for _ in runs for i in range(8)])
+    grid = _grid(np.zeros(4), [8] * 4, ground)
+    classes = np.array(sum(runs, []), np.uint8)
+    segments = segments_from(grid, classes)
+    points = line_points(grid, segments, field_boundary(grid, classes, segments), PARAMS)
+    assert points.line.tolist() == [0, 1, 3]
+    assert points.faint.tolist() == [True, True, False]
+    assert points.ground_robot_mm[1] == pytest.approx([1025.0, 0.0])
+    none = line_points(grid, segments, field_boundary(grid, classes, segments),
+                       LineFinderParameters(max_faint_samples=0))
+    assert none.line.tolist() == [3]
+
+
+def test_an_end_at_a_faint_point_is_open():
+    camera = camera_model_from_sensors("top", RENDERER.intrinsics, 0.0, 0.3, 300.0)
+    u = np.linspace(60.0, 260.0, 9)
+    pixels = np.column_stack([u, np.full(9, 180.0)])
+    ground, _ = camera.back_project_pixel_to_ground(pixels)
+    faint = np.zeros(9, bool)
+    faint[-1] = True
+    points = LinePoints(np.arange(9), pixels, ground[:, :2], faint=faint)
+    (fragment,) = make_fragments([np.arange(9)], points, camera, PARAMS)
+    end_is_faint = np.hypot(*(fragment.end_robot_mm - ground[8, :2])) < \
+        np.hypot(*(fragment.start_robot_mm - ground[8, :2]))
+    assert (fragment.start_open, fragment.end_open) == (not end_is_faint, end_is_faint)
+    (plain,) = make_fragments([np.arange(9)], LinePoints(np.arange(9), pixels, ground[:, :2]),
+                              camera, PARAMS)
+    assert not (plain.start_open or plain.end_open)
 
 
 def test_chains_link_in_scan_line_order():
@@ -110,7 +147,8 @@ def test_split_and_merge_fragments():
 RENDERER = CameraRenderer(CameraImageParameters())
 
 
-def _find(scene, camera_name="top", classifier="table", image_params=None, debug=False):
+def _find(scene, camera_name="top", classifier="table", image_params=None, debug=False,
+          params=None):
     renderer = RENDERER if image_params is None else CameraRenderer(image_params)
     image = renderer.render(scene, camera_name, np.random.default_rng(0))
     camera = camera_model_from_sensors(camera_name, renderer.intrinsics, scene.head_yaw_rad,
@@ -118,8 +156,8 @@ def _find(scene, camera_name="top", classifier="table", image_params=None, debug
     grid = build_scan_grid(camera)
     classes = make_classifier(classifier).classify(sample(image, grid))
     segments = segments_from(grid, classes)
-    return LineFinder().find(camera, grid, classes, segments, field_boundary(grid, classes, segments),
-                             debug)
+    return LineFinder(params).find(camera, grid, classes, segments,
+                                   field_boundary(grid, classes, segments), debug)
 
 
 def test_rendered_goal_area_gives_lines_and_its_corners():
