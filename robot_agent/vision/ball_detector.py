@@ -109,6 +109,7 @@ _INTERIOR = np.vstack([[[0.0, 0.0]]] + [
     r * np.column_stack([np.cos(_RING_ANGLES + r), np.sin(_RING_ANGLES + r)])
     for r in (0.3, 0.55, 0.8)])
 _AROUND = 1.6 * np.column_stack([np.cos(_RING_ANGLES + 0.2), np.sin(_RING_ANGLES + 0.2)])
+_RIDGE = 1e-9 * np.eye(3)  # keeps the circle fit's normal equations regular
 
 
 class BallDetector:
@@ -180,13 +181,13 @@ class BallDetector:
         hit = is_field & inside
         reached = hit.any(axis=2)
         first = hit.argmax(axis=2)  # (K, M)
-        clear = np.take_along_axis(np.cumsum(~inside, axis=2), first[..., None], 2)[..., 0] == 0
+        all_inside = inside.all(axis=2)
+        clear = all_inside | ((~inside).argmax(axis=2) > first)  # in the image up to the hit
         rays_ok = reached & clear & (first > 0)
         # Rays leaving the image before the field (a ball cut by the border) do not count.
-        counted = np.maximum(p.rays - (~clear | ~reached & ~inside.all(axis=2)).sum(axis=1), 1)
-        t_hit = np.take_along_axis(t[:, None, :].repeat(p.rays, 1), first[..., None], 2)[..., 0]
-        t_before = np.take_along_axis(t[:, None, :].repeat(p.rays, 1),
-                                      np.maximum(first - 1, 0)[..., None], 2)[..., 0]
+        counted = np.maximum(p.rays - (~clear | ~reached & ~all_inside).sum(axis=1), 1)
+        t_hit = reach[:, None] * self._ray_steps[first]
+        t_before = reach[:, None] * self._ray_steps[np.maximum(first - 1, 0)]
         edge_t = 0.5 * (t_hit + t_before)
         edges = centres[:, None, :] + edge_t[..., None] * self._ray_directions  # (K, M, 2)
         fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
@@ -274,18 +275,23 @@ def _kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.n
     """Algebraic circle fits of point sets (K, M, 2) with 0/1 weights (K, M): centres (K, 2),
     radii (K,) and rms radial residuals (K,) (inf where fewer than 3 points)."""
     w = weights.astype(float)
+    count = w.sum(1)
+    denominator = np.maximum(count, 1.0)
     x, y = points[..., 0], points[..., 1]
-    mean_x = (w * x).sum(1) / np.maximum(w.sum(1), 1.0)
-    mean_y = (w * y).sum(1) / np.maximum(w.sum(1), 1.0)
+    mean_x = (w * x).sum(1) / denominator
+    mean_y = (w * y).sum(1) / denominator
     dx, dy = x - mean_x[:, None], y - mean_y[:, None]  # centred for conditioning
-    design = np.stack([dx, dy, np.ones_like(dx)], axis=-1) * w[..., None]  # (K, M, 3)
+    design = np.empty(dx.shape + (3,))  # (K, M, 3): rows (dx, dy, 1), weighted
+    design[..., 0] = dx * w
+    design[..., 1] = dy * w
+    design[..., 2] = w
     target = -(dx * dx + dy * dy) * w
-    normal = design.transpose(0, 2, 1) @ design + 1e-9 * np.eye(3)
+    normal = design.transpose(0, 2, 1) @ design + _RIDGE
     rhs = (design.transpose(0, 2, 1) @ target[..., None])[..., 0]
     a, b, c = np.linalg.solve(normal, rhs[..., None])[..., 0].T
     cx, cy = -a / 2.0, -b / 2.0
     radius = np.sqrt(np.maximum(cx * cx + cy * cy - c, 0.0))
     distance = np.hypot(dx - cx[:, None], dy - cy[:, None])
-    rms = np.sqrt((w * (distance - radius[:, None]) ** 2).sum(1) / np.maximum(w.sum(1), 1.0))
-    rms = np.where(w.sum(1) >= 3, rms, np.inf)
+    rms = np.sqrt((w * (distance - radius[:, None]) ** 2).sum(1) / denominator)
+    rms = np.where(count >= 3, rms, np.inf)
     return np.column_stack([cx + mean_x, cy + mean_y]), radius, rms
