@@ -33,6 +33,7 @@ from robot_agent.vision.object_scans import (
     PixelClassifier,
     ground_covariance,
     image_scan,
+    plane_points_mm,
     read_pixels,
     sphere_radius_px,
 )
@@ -154,8 +155,8 @@ class BallDetector:
         end = np.column_stack([grid.u_px[last], grid.v_px[last]]).astype(float)
         middle = 0.5 * (start + end)
         chord = np.hypot(*(end - start).T) + 1.0
-        centre_mm, valid = camera.back_project_pixel_to_ground(middle, p.ball_radius_mm)
-        radius = np.where(valid, sphere_radius_px(camera, np.nan_to_num(centre_mm),
+        x, y, valid = plane_points_mm(camera, middle[:, 0], middle[:, 1], p.ball_radius_mm)
+        radius = np.where(valid, sphere_radius_px(camera, np.nan_to_num(x), np.nan_to_num(y),
                                                   p.ball_radius_mm), 0.0)
         ratio = chord / np.maximum(2.0 * radius, 1e-9)
         keep = (valid & (radius >= p.min_radius_px) & (ratio >= p.min_chord_ratio)
@@ -243,7 +244,7 @@ class BallDetector:
         p = self.params
         if len(centres) == 0:
             return BallPercepts()
-        positions, valid = camera.back_project_pixel_to_ground(centres, p.ball_radius_mm)
+        x, y, valid = plane_points_mm(camera, centres[:, 0], centres[:, 1], p.ball_radius_mm)
         order = np.argsort(-radii, kind="stable")  # nearest (largest) first
         order = order[valid[order]]
         kept = order[_greedy_apart(centres[order], radii[order], p.max_balls)]
@@ -251,7 +252,7 @@ class BallDetector:
                                         (p.centre_sigma_px, p.centre_sigma_px),
                                         p.covariance_floor_mm)
         return BallPercepts(balls=tuple(
-            BallPercept(position_robot_mm=(float(positions[i, 0]), float(positions[i, 1])),
+            BallPercept(position_robot_mm=(float(x[i]), float(y[i])),
                         covariance_robot_mm2=covariance)
             for i, covariance in zip(kept.tolist(), covariances)))
 

@@ -32,6 +32,7 @@ from robot_agent.vision.object_scans import (
     ground_covariance,
     image_scan,
     mean_focal_px,
+    plane_points_mm,
     read_pixels,
 )
 from robot_agent.vision.scan_grid import HORIZONTAL, ScanGrid
@@ -255,12 +256,13 @@ class GoalPostDetector:
         """A post standing at each foot pixel: its image width and height (px), the image
         direction down along it, and whether the foot is on the ground within range."""
         p = self.params
-        ground, valid = camera.back_project_pixel_to_ground(feet)
-        distance = np.linalg.norm(ground - camera.position_field_mm, axis=1)
-        valid &= np.hypot(ground[:, 0], ground[:, 1]) <= p.max_distance_mm
+        x, y, valid = plane_points_mm(camera, feet[:, 0], feet[:, 1], 0.0)
+        ox, oy, oz = camera.camera_to_field[:3, 3].tolist()
+        distance = np.sqrt((x - ox) ** 2 + (y - oy) ** 2 + oz * oz)
+        valid &= np.hypot(x, y) <= p.max_distance_mm
         expected = mean_focal_px(camera) * p.post_diameter_mm / np.where(valid, distance, 1e9)
-        top, _ = camera.project_field_to_pixel(
-            np.column_stack([np.nan_to_num(ground[:, :2]), np.full(len(feet), p.post_height_mm)]))
+        top, _ = camera.project_field_to_pixel(np.column_stack(
+            [np.nan_to_num(x), np.nan_to_num(y), np.full(len(feet), p.post_height_mm)]))
         height = np.hypot(*(np.nan_to_num(top) - feet).T)
         return expected, height, down_directions_px(camera, feet), valid
 
@@ -292,10 +294,11 @@ class GoalPostDetector:
     def _percepts(self, image_bgr: np.ndarray, pixels: PixelClassifier, camera: CameraModel,
                   feet: np.ndarray, widths: np.ndarray) -> GoalPostPercepts:
         p = self.params
-        ground, _ = camera.back_project_pixel_to_ground(feet)
-        away = ground[:, :2] - camera.position_field_mm[:2]
+        x, y, _ = plane_points_mm(camera, feet[:, 0], feet[:, 1], 0.0)
+        ground = np.column_stack([x, y])
+        away = ground - camera.position_field_mm[:2]
         away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
-        centres = ground[:, :2] + 0.5 * p.post_diameter_mm * away  # the foot is the front
+        centres = ground + 0.5 * p.post_diameter_mm * away  # the foot is the front
         sides = self._sides(image_bgr, pixels, camera, feet, widths, centres)
         covariances = ground_covariance(camera, feet, 0.0, p.foot_sigma_px, p.covariance_floor_mm)
         return GoalPostPercepts(posts=tuple(

@@ -120,9 +120,12 @@ def mean_focal_px(camera: CameraModel) -> float:
     return 0.5 * (k.focal_x_px + k.focal_y_px)
 
 
-def sphere_radius_px(camera: CameraModel, centres_mm: np.ndarray, radius_mm: float) -> np.ndarray:
-    """Image radius of spheres of ``radius_mm`` at centres (..., 3) of the camera's frame."""
-    distance = np.linalg.norm(centres_mm - camera.position_field_mm, axis=-1)
+def sphere_radius_px(camera: CameraModel, x_mm: np.ndarray, y_mm: np.ndarray,
+                     radius_mm: float) -> np.ndarray:
+    """Image radius of spheres of ``radius_mm`` lying on the ground at centres (x, y) of
+    the camera's frame (the centre at z = radius_mm)."""
+    ox, oy, oz = camera.camera_to_field[:3, 3].tolist()
+    distance = np.sqrt((x_mm - ox) ** 2 + (y_mm - oy) ** 2 + (radius_mm - oz) ** 2)
     distance = np.maximum(distance, radius_mm * 1.01)
     return mean_focal_px(camera) * radius_mm / np.sqrt(distance ** 2 - radius_mm ** 2)
 
