@@ -156,8 +156,7 @@ class BallDetector:
         middle = 0.5 * (start + end)
         chord = np.hypot(*(end - start).T) + 1.0
         x, y, valid = plane_points_mm(camera, middle[:, 0], middle[:, 1], p.ball_radius_mm)
-        radius = np.where(valid, sphere_radius_px(camera, np.nan_to_num(x), np.nan_to_num(y),
-                                                  p.ball_radius_mm), 0.0)
+        radius = np.where(valid, sphere_radius_px(camera, x, y, p.ball_radius_mm), 0.0)
         ratio = chord / np.maximum(2.0 * radius, 1e-9)
         keep = (valid & (radius >= p.min_radius_px) & (ratio >= p.min_chord_ratio)
                 & (chord <= p.max_chord_ratio * 2.0 * radius + p.chord_slack_px))
@@ -260,7 +259,8 @@ class BallDetector:
 def _greedy_apart(centres: np.ndarray, radii: np.ndarray, limit: int) -> np.ndarray:
     """Indices of the first ``limit`` points kept in order, each farther than a kept one's
     radius from it."""
-    distance = np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
+    u, v = centres[:, 0], centres[:, 1]
+    distance = np.hypot(u[:, None] - u[None, :], v[:, None] - v[None, :])
     suppressed = np.zeros(len(centres), bool)
     kept = []
     for index in range(len(centres)):

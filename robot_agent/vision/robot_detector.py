@@ -13,6 +13,8 @@ matter) or as black, tells the team.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from msgspec import Struct
 
@@ -151,13 +153,16 @@ class RobotDetector:
         """Indices of the verified candidates kept, nearest first: one is dropped when it
         lies on the ground near a kept one or, in the image, within a kept robot's outline
         (the field seen below an arm starts runs too, their ground points far behind)."""
-        half_width = tall * self.params.cluster_mm / self.params.robot_height_mm
+        cluster_mm = self.params.cluster_mm
+        half_width = (tall * cluster_mm / self.params.robot_height_mm).tolist()
+        # Plain floats: a Python loop over a few candidates.
+        feet, pixel_rows, tall_px = feet_mm.tolist(), pixels.tolist(), tall.tolist()
         chosen: list[int] = []
         for index in np.flatnonzero(verified).tolist():
-            u, v = pixels[index]
-            if all(np.hypot(*(feet_mm[index] - feet_mm[j])) > self.params.cluster_mm
-                   and not (abs(u - pixels[j, 0]) < half_width[j]
-                            and pixels[j, 1] - tall[j] < v <= pixels[j, 1] + 2.0)
+            (x, y), (u, v) = feet[index], pixel_rows[index]
+            if all(math.hypot(x - feet[j][0], y - feet[j][1]) > cluster_mm
+                   and not (abs(u - pixel_rows[j][0]) < half_width[j]
+                            and pixel_rows[j][1] - tall_px[j] < v <= pixel_rows[j][1] + 2.0)
                    for j in chosen):
                 chosen.append(index)
         return np.array(chosen, int)

@@ -110,12 +110,13 @@ def _clip_segments(start_px: np.ndarray, end_px: np.ndarray, width_px: int, heig
 
 
 def _order_around_gap(angles_rad: np.ndarray) -> np.ndarray:
-    """Indices of the angles in descending order (left to right in the image), starting
-    after the largest gap so that a wedge across +-pi stays contiguous."""
-    order = np.argsort(-angles_rad, kind="stable")
+    """Indices of the angles (ascending, as the ray layout makes them) in descending order
+    (left to right in the image), starting after the largest gap so that a wedge across
+    +-pi stays contiguous."""
+    order = np.arange(len(angles_rad))[::-1]
     if len(order) < 2:
         return order
-    sorted_angles = angles_rad[order]
+    sorted_angles = angles_rad[::-1]
     gaps = np.append(sorted_angles[:-1] - sorted_angles[1:],
                      sorted_angles[-1] + 2.0 * math.pi - sorted_angles[0])
     return np.roll(order, -(int(np.argmax(gaps)) + 1))
