@@ -256,14 +256,16 @@ class GoalPostDetector:
         """A post standing at each foot pixel: its image width and height (px), the image
         direction down along it, and whether the foot is on the ground within range."""
         p = self.params
-        x, y, valid = plane_points_mm(camera, feet[:, 0], feet[:, 1], 0.0)
+        x, y, on_ground = plane_points_mm(camera, feet[:, 0], feet[:, 1], 0.0)
         ox, oy, oz = camera.camera_to_field[:3, 3].tolist()
         distance = np.sqrt((x - ox) ** 2 + (y - oy) ** 2 + oz * oz)
-        valid &= np.hypot(x, y) <= p.max_distance_mm
+        valid = on_ground & (np.hypot(x, y) <= p.max_distance_mm)
         expected = mean_focal_px(camera) * p.post_diameter_mm / np.where(valid, distance, 1e9)
-        top, _ = camera.project_field_to_pixel(np.column_stack(
-            [np.nan_to_num(x), np.nan_to_num(y), np.full(len(feet), p.post_height_mm)]))
-        height = np.hypot(*(np.nan_to_num(top) - feet).T)
+        # Off the ground the post stands at the origin (x, y are NaN exactly there).
+        top, in_front = camera.project_field_to_pixel(np.column_stack(
+            [np.where(on_ground, x, 0.0), np.where(on_ground, y, 0.0),
+             np.full(len(feet), p.post_height_mm)]))
+        height = np.hypot(*(np.where(in_front[:, None], top, 0.0) - feet).T)
         return expected, height, down_directions_px(camera, feet), valid
 
     def _widths(self, image_bgr: np.ndarray, pixels: PixelClassifier, feet: np.ndarray,
@@ -334,9 +336,12 @@ def _run_around(white: np.ndarray, middle: int) -> tuple[np.ndarray, np.ndarray]
     """First and last index of the run of True containing ``middle`` along the last axis
     (both ``middle`` where it is False)."""
     width = white.shape[-1]
-    index = np.arange(width)
-    gap_left = np.where(~white[..., :middle + 1], index[:middle + 1], -1).max(axis=-1)
-    gap_right = np.where(~white[..., middle:], index[middle:], width).min(axis=-1)
+    # Padded with False at both ends, the nearest gap on each side is always found by an
+    # argmax (much cheaper than a masked max / min over the samples).
+    padded = np.zeros(white.shape[:-1] + (width + 2,), bool)
+    padded[..., 1:-1] = white
+    gap_left = middle - np.argmax(~padded[..., middle + 1::-1], axis=-1)
+    gap_right = middle + np.argmax(~padded[..., middle + 1:], axis=-1)
     left = np.where(white[..., middle], gap_left + 1, middle)
     right = np.where(white[..., middle], gap_right - 1, middle)
     return left, right

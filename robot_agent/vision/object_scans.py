@@ -111,7 +111,7 @@ def nonfield_runs(grid: ScanGrid, classes: np.ndarray) -> Runs:
     field = (classes == FIELD) & on_radial
     before = np.where(is_start[first], False, field[np.maximum(first - 1, 0)])
     after = np.where(is_end[last], False, field[np.minimum(last + 1, count - 1)])
-    return Runs(grid.line_of_sample()[first] if len(first) else np.empty(0, np.int64),
+    return Runs(np.searchsorted(grid.line_start, first, side="right") - 1,
                 first, last, before, after)
 
 
