@@ -259,12 +259,11 @@ def ground_points(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray) -> np
     rows = [tuple(ox * z - oz * x for x, z in zip(ray[0], ray[2])),
             tuple(oy * z - oz * y for y, z in zip(ray[1], ray[2])), ray[2]]
     x, y, w = (row[0] * u_px + row[1] * v_px + row[2] for row in rows)
-    horizon = camera.horizon_line()
-    below = (horizon.a * u_px + horizon.b * v_px + horizon.c > 0.0) if horizon is not None \
-        else np.full(len(u_px), camera.camera_to_field[2, 0] < 0.0)
+    points = np.empty((len(w), 2))
     with np.errstate(divide="ignore", invalid="ignore"):
-        points = np.column_stack([x / w, y / w])
-    points[~below] = np.nan
+        np.divide(x, w, out=points[:, 0])
+        np.divide(y, w, out=points[:, 1])
+    points[w >= 0.0] = np.nan  # w is the ray's field z: only rays going down meet the ground
     return points
 
 
