@@ -33,6 +33,7 @@ from robot_agent.vision.object_scans import (
     image_scan,
     mean_focal_px,
     plane_points_mm,
+    project_px,
     read_pixels,
 )
 from robot_agent.vision.scan_grid import HORIZONTAL, ScanGrid
@@ -262,10 +263,10 @@ class GoalPostDetector:
         valid = on_ground & (np.hypot(x, y) <= p.max_distance_mm)
         expected = mean_focal_px(camera) * p.post_diameter_mm / np.where(valid, distance, 1e9)
         # Off the ground the post stands at the origin (x, y are NaN exactly there).
-        top, in_front = camera.project_field_to_pixel(np.column_stack(
-            [np.where(on_ground, x, 0.0), np.where(on_ground, y, 0.0),
-             np.full(len(feet), p.post_height_mm)]))
-        height = np.hypot(*(np.where(in_front[:, None], top, 0.0) - feet).T)
+        top_u, top_v, in_front = project_px(camera, np.where(on_ground, x, 0.0),
+                                            np.where(on_ground, y, 0.0), p.post_height_mm)
+        height = np.hypot(np.where(in_front, top_u, 0.0) - feet[:, 0],
+                          np.where(in_front, top_v, 0.0) - feet[:, 1])
         return expected, height, down_directions_px(camera, feet), valid
 
     def _widths(self, image_bgr: np.ndarray, pixels: PixelClassifier, feet: np.ndarray,

@@ -74,9 +74,15 @@ class PixelClassifier:
 
 def read_pixels(image_bgr: np.ndarray, points_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Colours at the nearest pixels of points (..., 2) and whether each lies in the image."""
+    return read_pixels_uv(image_bgr, points_px[..., 0], points_px[..., 1])
+
+
+def read_pixels_uv(image_bgr: np.ndarray, u_px: np.ndarray, v_px: np.ndarray,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """read_pixels with the points given per axis (u, v of one shape)."""
     height, width = image_bgr.shape[:2]
-    u = np.rint(points_px[..., 0])
-    v = np.rint(points_px[..., 1])
+    u = np.rint(u_px)
+    v = np.rint(v_px)
     inside = (u >= 0) & (u < width) & (v >= 0) & (v < height)  # False for NaN
     # One flat index (pixel 0 outside): a single take is cheaper than 2D fancy indexing.
     index = np.where(inside, v * width + u, 0.0).astype(np.intp)
@@ -145,6 +151,20 @@ def plane_points_mm(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray, hei
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(valid, (height_mm - oz) / rz, np.nan)
     return ox + rx * t, oy + ry * t, valid
+
+
+def project_px(camera: CameraModel, x_mm, y_mm, z_mm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixels (u, v) of points of the camera model's frame given per axis (broadcast
+    together), NaN behind the camera, and which are in front: the camera model's
+    projection with the pose as plain floats."""
+    k = camera.intrinsics
+    depth_row, side_row, up_row = camera.field_to_camera[:3].tolist()
+    depth, side, up = (r[0] * x_mm + r[1] * y_mm + r[2] * z_mm + r[3]
+                       for r in (depth_row, side_row, up_row))
+    in_front = depth > 1e-6
+    safe = np.where(in_front, depth, np.nan)
+    return (k.principal_x_px - k.focal_x_px * side / safe,
+            k.principal_y_px - k.focal_y_px * up / safe, in_front)
 
 
 def ground_covariance(camera: CameraModel, pixels_px: np.ndarray, height_mm: float,

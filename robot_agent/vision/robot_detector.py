@@ -29,7 +29,8 @@ from robot_agent.vision.object_scans import (
     ground_covariance,
     image_scan,
     mean_focal_px,
-    read_pixels,
+    project_px,
+    read_pixels_uv,
 )
 from robot_agent.vision.scan_grid import ScanGrid
 
@@ -182,11 +183,10 @@ class RobotDetector:
         bases = feet_mm[:, None, :] + self._columns_mm[None, :, None] * side[:, None, :]  # (R, C, 2)
         z = self._heights_mm
         rows, columns = len(feet_mm), len(self._columns_mm)
-        points = np.concatenate([np.repeat(bases[:, :, None, :], len(z), 2),
-                                 np.broadcast_to(z[None, None, :, None],
-                                                 (rows, columns, len(z), 1))], axis=3)
-        image_points, in_front = camera.project_field_to_pixel(points.reshape(rows, -1, 3))
-        colours, inside = read_pixels(image_bgr, image_points)
+        # Every column's base at every height: (R, C, 1) with (Z,) broadcast, flattened.
+        u, v, in_front = (a.reshape(rows, -1) for a in project_px(
+            camera, bases[:, :, 0, None], bases[:, :, 1, None], z))
+        colours, inside = read_pixels_uv(image_bgr, u, v)
         inside &= in_front
         classes, _, saturation = pixels.classify_features(colours)
         jersey = inside & (classes != FIELD) & (
