@@ -26,7 +26,7 @@ from msgspec import Struct
 from match_runtime.field import FIELD as FIELD_DIMENSIONS
 from robot_agent.hardware.camera.camera_model import CameraModel
 from robot_agent.representations import BallPercept, BallPercepts
-from robot_agent.vision.color_classifier import BLACK, FIELD, WHITE, ColorRuleParameters
+from robot_agent.vision.color_classifier import BLACK, WHITE, ColorRuleParameters
 from robot_agent.vision.object_scans import (
     ImageScan,
     Runs,
@@ -177,7 +177,7 @@ class BallDetector:
         points = (centres[:, None, None, :]
                   + t[:, None, :, None] * self._ray_directions[None, :, None, :])  # (K, M, S, 2)
         colours, inside = read_pixels(image_bgr, points)
-        is_field = pixels.classify(colours) == FIELD
+        is_field = pixels.is_field(colours)
         hit = is_field & inside
         reached = hit.any(axis=2)
         first = hit.argmax(axis=2)  # (K, M)
@@ -233,7 +233,7 @@ class BallDetector:
                      & (black >= p.min_black_fraction))
         outer = centres[:, None, :] + radii[:, None, None] * _AROUND  # (K, 8, 2)
         colours, inside = read_pixels(image_bgr, outer)
-        field = ((pixels.classify(colours) == FIELD) & inside).sum(axis=1)
+        field = (pixels.is_field(colours) & inside).sum(axis=1)
         around_ok = field >= p.min_field_around_fraction * np.maximum(inside.sum(axis=1), 1)
         return colour_ok & around_ok
 

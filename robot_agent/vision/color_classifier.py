@@ -128,6 +128,16 @@ class RelativeRule:
         classes[is_field] = FIELD
         return classes
 
+    def field_mask(self, samples_bgr: np.ndarray) -> np.ndarray:
+        """``classify == FIELD`` of uint8 samples (..., 3), shaped like them, from the two
+        features the field test needs (field wins over the other classes)."""
+        channels = samples_bgr.astype(np.int16)
+        blue, green, red = channels[..., 0], channels[..., 1], channels[..., 2]
+        brightness3 = blue + green + red
+        return ((green - np.maximum(blue, red) >= self.min_field_greenness)
+                & (brightness3 >= self.min_field_brightness3)
+                & (brightness3 <= self.max_field_brightness3))
+
 
 def features_of(samples_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The rule's features (flat, see _features) of uint8 samples (..., 3)."""

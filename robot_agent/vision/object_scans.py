@@ -56,6 +56,10 @@ class PixelClassifier:
         """Class ids (FIELD, WHITE, BLACK, OTHER) of pixels (..., 3) uint8."""
         return self._thresholds.classify(features_of(pixels_bgr)).reshape(pixels_bgr.shape[:-1])
 
+    def is_field(self, pixels_bgr: np.ndarray) -> np.ndarray:
+        """``classify(pixels_bgr) == FIELD``, cheaper."""
+        return self._thresholds.field_mask(pixels_bgr)
+
     def classify_features(self, pixels_bgr: np.ndarray,
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Class ids, brightness times 3 and saturation (int16) of pixels (..., 3), each
