@@ -35,6 +35,7 @@ from robot_agent.vision.object_scans import (
     image_scan,
     plane_points_mm,
     read_pixels,
+    read_pixels_uv,
     sphere_radius_px,
 )
 from robot_agent.vision.scan_grid import ScanGrid
@@ -120,7 +121,7 @@ class BallDetector:
         self.params = params or BallDetectorParameters()
         p = self.params
         angles = 2.0 * math.pi * np.arange(p.rays) / p.rays
-        self._ray_directions = np.column_stack([np.cos(angles), np.sin(angles)])  # (M, 2)
+        self._ray_u, self._ray_v = np.cos(angles), np.sin(angles)  # (M,) ray directions
         self._ray_steps = np.arange(1, p.ray_samples + 1) / p.ray_samples  # (S,)
 
     def detect(self, image_bgr: np.ndarray, camera: CameraModel, grid: ScanGrid,
@@ -174,9 +175,10 @@ class BallDetector:
         p = self.params
         reach = p.ray_reach * radii + 1.5  # (K,)
         t = reach[:, None] * self._ray_steps  # (K, S)
-        points = (centres[:, None, None, :]
-                  + t[:, None, :, None] * self._ray_directions[None, :, None, :])  # (K, M, S, 2)
-        colours, inside = read_pixels(image_bgr, points)
+        # Ray samples (K, M, S) per image axis.
+        colours, inside = read_pixels_uv(
+            image_bgr, centres[:, 0, None, None] + t[:, None, :] * self._ray_u[None, :, None],
+            centres[:, 1, None, None] + t[:, None, :] * self._ray_v[None, :, None])
         is_field = pixels.is_field(colours)
         hit = is_field & inside
         reached = hit.any(axis=2)
@@ -189,13 +191,15 @@ class BallDetector:
         t_hit = reach[:, None] * self._ray_steps[first]
         t_before = reach[:, None] * self._ray_steps[np.maximum(first - 1, 0)]
         edge_t = 0.5 * (t_hit + t_before)
-        edges = centres[:, None, :] + edge_t[..., None] * self._ray_directions  # (K, M, 2)
-        fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
+        edges_u = centres[:, 0, None] + edge_t * self._ray_u  # (K, M)
+        edges_v = centres[:, 1, None] + edge_t * self._ray_v
+        fitted_centres, fitted_radii, rms = _kasa_fit(edges_u, edges_v, rays_ok)
         # Once more without the rays that ran on along a line or into a robot's foot.
-        residual = np.abs(np.hypot(*(edges - fitted_centres[:, None, :]).transpose(2, 0, 1))
+        residual = np.abs(np.hypot(edges_u - fitted_centres[:, 0, None],
+                                   edges_v - fitted_centres[:, 1, None])
                           - fitted_radii[:, None])
         rays_ok &= residual <= np.maximum(p.outlier_px, p.outlier_ratio * fitted_radii)[:, None]
-        fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
+        fitted_centres, fitted_radii, rms = _kasa_fit(edges_u, edges_v, rays_ok)
         low, high = p.radius_ratio_range
         ratio = fitted_radii / radii
         edges_found = rays_ok.sum(axis=1)
@@ -272,13 +276,13 @@ def _greedy_apart(centres: np.ndarray, radii: np.ndarray, limit: int) -> np.ndar
     return np.array(kept, int)
 
 
-def _kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Algebraic circle fits of point sets (K, M, 2) with 0/1 weights (K, M): centres (K, 2),
-    radii (K,) and rms radial residuals (K,) (inf where fewer than 3 points)."""
+def _kasa_fit(x: np.ndarray, y: np.ndarray, weights: np.ndarray,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Algebraic circle fits of point sets (x, y: K, M) with 0/1 weights (K, M): centres
+    (K, 2), radii (K,) and rms radial residuals (K,) (inf where fewer than 3 points)."""
     w = weights.astype(float)
     count = w.sum(1)
     denominator = np.maximum(count, 1.0)
-    x, y = points[..., 0], points[..., 1]
     mean_x = (w * x).sum(1) / denominator
     mean_y = (w * y).sum(1) / denominator
     dx, dy = x - mean_x[:, None], y - mean_y[:, None]  # centred for conditioning
