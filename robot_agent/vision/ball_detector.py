@@ -193,13 +193,14 @@ class BallDetector:
         edge_t = 0.5 * (t_hit + t_before)
         edges_u = centres[:, 0, None] + edge_t * self._ray_u  # (K, M)
         edges_v = centres[:, 1, None] + edge_t * self._ray_v
-        fitted_centres, fitted_radii, rms = _kasa_fit(edges_u, edges_v, rays_ok)
+        edges = np.stack([edges_u, edges_v], axis=-1)  # (K, M, 2)
+        fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
         # Once more without the rays that ran on along a line or into a robot's foot.
         residual = np.abs(np.hypot(edges_u - fitted_centres[:, 0, None],
                                    edges_v - fitted_centres[:, 1, None])
                           - fitted_radii[:, None])
         rays_ok &= residual <= np.maximum(p.outlier_px, p.outlier_ratio * fitted_radii)[:, None]
-        fitted_centres, fitted_radii, rms = _kasa_fit(edges_u, edges_v, rays_ok)
+        fitted_centres, fitted_radii, rms = _kasa_fit(edges, rays_ok)
         low, high = p.radius_ratio_range
         ratio = fitted_radii / radii
         edges_found = rays_ok.sum(axis=1)
@@ -276,13 +277,13 @@ def _greedy_apart(centres: np.ndarray, radii: np.ndarray, limit: int) -> np.ndar
     return np.array(kept, int)
 
 
-def _kasa_fit(x: np.ndarray, y: np.ndarray, weights: np.ndarray,
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Algebraic circle fits of point sets (x, y: K, M) with 0/1 weights (K, M): centres
-    (K, 2), radii (K,) and rms radial residuals (K,) (inf where fewer than 3 points)."""
+def _kasa_fit(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Algebraic circle fits of point sets (K, M, 2) with 0/1 weights (K, M): centres (K, 2),
+    radii (K,) and rms radial residuals (K,) (inf where fewer than 3 points)."""
     w = weights.astype(float)
     count = w.sum(1)
     denominator = np.maximum(count, 1.0)
+    x, y = points[..., 0], points[..., 1]
     mean_x = (w * x).sum(1) / denominator
     mean_y = (w * y).sum(1) / denominator
     dx, dy = x - mean_x[:, None], y - mean_y[:, None]  # centred for conditioning
