@@ -75,8 +75,12 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
     circle_max_error_mm: float = 40.0  # ... and its points this close to it
     circle_error_per_mm: float = 0.04  # ... plus this fraction of their distance
     circle_vote_gate_mm: float = 250.0  # centre votes this close (plus the error fraction) agree
+    circle_piece_min_fraction: float = 0.6  # a piece that did not vote adds its points on the
+    # found circle when this fraction of them are
     circle_min_points: int = 8  # circle fit: at least this many points ...
     circle_min_arc_deg: float = 40.0  # circle fit: the points span at least this arc
+    circle_min_line_ratio: float = 3.5  # circle from straight pieces only: its RMS error this
+    # many times below that of the points' best straight line
     circle_max_rms: float = 0.4  # circle fit: RMS of the scaled residuals (a real rim: <= 0.3)
     middle_line_max_offset_mm: float = 200.0  # halfway line passes this close to the centre
     group_angle_deg: float = 6.0  # fragments of one field line: directions this close
@@ -116,6 +120,8 @@ class LineFinderParameters(Struct, frozen=True, forbid_unknown_fields=True):
                              "mark_min_points >= 1")
         if not self.line_mean_error_px <= self.line_max_error_px:
             raise ValueError("line_mean_error_px must not exceed line_max_error_px")
+        if not 0.0 < self.circle_piece_min_fraction <= 1.0:
+            raise ValueError("circle_piece_min_fraction must be within (0, 1]")
         if not 0.0 < self.circle_radius_tolerance < 1.0:
             raise ValueError("circle_radius_tolerance must be within (0, 1)")
         if not 0.0 < self.crossing_min_angle_deg <= 90.0:
@@ -537,6 +543,16 @@ def fit_center_circle(ground: np.ndarray, radius_mm: float, params: LineFinderPa
     return centre, covariance
 
 
+def bends(ground: np.ndarray, centre: np.ndarray, radius_mm: float,
+          params: LineFinderParameters) -> bool:
+    """The points lie much closer to the circle than to their best straight line (noisy
+    far points of one straight field line fit both about equally)."""
+    _, _, line_error = _image_line_fit(ground)  # total least squares, here on the ground
+    circle_error = np.hypot(*(ground - centre).T) - radius_mm
+    return bool(np.sqrt(np.mean(line_error ** 2))
+                >= params.circle_min_line_ratio * np.sqrt(np.mean(circle_error ** 2)))
+
+
 def _angular_span(bearing_rad: np.ndarray) -> float:
     """Smallest arc containing all the bearings."""
     ordered = np.sort(np.mod(bearing_rad, 2.0 * math.pi))
@@ -638,7 +654,9 @@ class LineFinder:
         """Centre votes: a circle fragment's own (algebraic) centre, and for a short
         straight piece (a chord, far arcs look straight) the two points at the chord's
         sagitta distance on both sides. The centre with the most supporting pieces whose
-        points lie on its circle is refined by the LM fit on all their points."""
+        points lie on its circle (then the most other pieces mostly on it) is refined by
+        the LM fit on all their points; without a circle fragment among them the points
+        must also be clearly rounder than straight."""
         ground = points.ground_robot_mm
         params = self.params
         votes, sources = [], []
@@ -652,52 +670,68 @@ class LineFinder:
             start, end = ground[part[0]], ground[part[-1]]
             chord = end - start
             length = float(np.hypot(*chord))
+            pieces.append(part)  # a longer one may still add its points on the circle
             if not 0.0 < length <= 2.0 * self.radius_mm:
                 continue
             normal = np.array([-chord[1], chord[0]]) / length
             sagitta = math.sqrt(self.radius_mm ** 2 - (length / 2.0) ** 2)
             for side in (-1.0, 1.0):
                 votes.append(0.5 * (start + end) + side * sagitta * normal)
-                sources.append(len(pieces))
-            pieces.append(part)
+                sources.append(len(pieces) - 1)
         if not votes:
             return None
         votes_array, sources_array = np.array(votes), np.array(sources)
         gate = params.circle_vote_gate_mm + params.circle_error_per_mm * np.hypot(*votes_array.T)
         close = np.hypot(*(votes_array[:, None] - votes_array[None]).transpose(2, 0, 1)) \
             <= gate[:, None]
-        best, best_support = None, []
         counts = close.sum(axis=1)
         members = np.concatenate(pieces)
         starts = np.cumsum([0] + [len(p) for p in pieces[:-1]])
+        sizes = np.array([len(p) for p in pieces])
         member_ground = ground[members]
         tolerance = params.circle_max_error_mm + params.circle_error_per_mm * np.hypot(*member_ground.T)
+        close_tolerance = 2.0 * params.circle_max_rms * _point_sigma_mm(member_ground)
 
-        def pieces_on(centre: np.ndarray) -> np.ndarray:
-            """Per piece: all its points on the circle about centre (one vectorised pass)."""
+        def supporters(centre: np.ndarray, voters: np.ndarray,
+                       ) -> tuple[list[int], list[int], np.ndarray]:
+            """(voting pieces with all their points on the circle about centre, other
+            pieces with most of their points on it, per member point: on it). The others
+            are pieces that did not vote: a far rim chained on into the halfway line looks
+            straight and is too long for a chord."""
             error = np.abs(np.hypot(*(member_ground - centre).T) - self.radius_mm)
-            return np.logical_and.reduceat(error <= tolerance, starts)
+            on_count = np.add.reduceat((error <= tolerance).astype(int), starts)
+            support = sorted({int(k) for k in voters if on_count[k] == sizes[k]})
+            close_point = error <= close_tolerance  # the others' points: as close as the fit
+            close_count = np.add.reduceat(close_point.astype(int), starts)
+            extra = [k for k in range(len(pieces)) if k not in support and close_count[k] >= 2
+                     and close_count[k] >= params.circle_piece_min_fraction * sizes[k]]
+            return support, extra, close_point
 
+        best, best_key = None, (0, 0, 0)
         for vote in np.argsort(-counts, kind="stable"):
-            if counts[vote] < len(best_support):
+            if best is not None and counts[vote] < len(best[1]):
                 break  # fewer agreeing votes than the best has supporting pieces
             centre = votes_array[close[vote]].mean(axis=0)
-            on = pieces_on(centre)
-            support = sorted({int(k) for k in sources_array[close[vote]] if on[k]})
-            if len(support) > len(best_support) or (
-                    len(support) == len(best_support) and best is not None
-                    and sum(len(pieces[k]) for k in support) > sum(len(pieces[k]) for k in best_support)):
-                best, best_support = centre, support
-        if best is None or not best_support or (
-                len(best_support) == 1 and best_support[0] >= len(circle_parts)):
+            support, extra, on_point = supporters(centre, sources_array[close[vote]])
+            used_points = sum(int(sizes[k]) for k in support) + sum(
+                int(on_point[starts[k]:starts[k] + sizes[k]].sum()) for k in extra)
+            key = (len(support), len(extra), used_points)
+            if support and key > best_key:
+                best, best_key = (centre, support, extra, on_point), key
+        if best is None:
+            return None
+        _, support, extra, on_point = best
+        if len(support) + len(extra) == 1 and support[0] >= len(circle_parts):
             return None  # a single straight piece is no circle
-        on = pieces_on(best)
-        extra = [k for k in range(len(pieces)) if k not in best_support and on[k]]
-        used = np.concatenate([pieces[k] for k in (*best_support, *extra)])
+        used = np.concatenate([pieces[k] for k in support]
+                              + [pieces[k][on_point[starts[k]:starts[k] + sizes[k]]] for k in extra])
         fit = fit_center_circle(ground[used], self.radius_mm, params)
         if fit is None:
             return None
         centre, covariance = fit
+        round_pieces = [k for k in (*support, *extra) if k < len(circle_parts)]
+        if not round_pieces and not bends(ground[used], centre, self.radius_mm, params):
+            return None  # straight pieces only, and as straight as they are round
         return CenterCircle(centre, _cov(covariance), None, used)
 
     def _points_on_circle(self, ground: np.ndarray, centre: np.ndarray) -> bool:

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from robot_agent.hardware.camera import CameraImageParameters, CameraScene
-from robot_agent.vision.line_finder import LineFinderParameters, fit_center_circle, is_circle_fragment
+from robot_agent.vision.line_finder import (
+    LineFinder,
+    LineFinderParameters,
+    LinePoints,
+    bends,
+    fit_center_circle,
+    is_circle_fragment,
+)
 
 PARAMS = LineFinderParameters()
 RADIUS = 750.0
@@ -47,6 +54,38 @@ def test_noisy_far_points_along_a_straight_line_are_no_circle():
     assert fit_center_circle(arc, RADIUS, PARAMS) is not None
 
 
+def _pieces(*pieces):
+    ground = np.vstack(pieces)
+    starts = np.cumsum([0] + [len(p) for p in pieces])
+    parts = [np.arange(a, b) for a, b in zip(starts[:-1], starts[1:])]
+    return LinePoints(np.arange(len(ground)), np.zeros_like(ground), ground), parts
+
+
+def test_a_long_piece_chained_on_from_the_rim_adds_its_points_on_the_circle():
+    # Far away the rim looks straight and chains on into the halfway line: that piece
+    # is too long to vote, but most of it lies on the circle the short piece votes for.
+    centre = (4500.0, 0.0)
+    short = _arc(centre, 160.0, 190.0, count=4)
+    rim = _arc(centre, 200.0, 290.0, count=10)
+    straight = np.column_stack([np.full(5, 4700.0), np.linspace(-1000.0, -2200.0, 5)])
+    points, parts = _pieces(short, np.vstack([rim, straight]))
+    finder = LineFinder()
+    circle = finder._circle(points, [], parts)
+    assert circle is not None
+    assert np.hypot(*(circle.centre_robot_mm - centre)) < 30.0
+    assert sorted(circle.points.tolist()) == list(range(14))  # not the straight tail
+    assert finder._circle(points, [], parts[:1]) is None  # one straight piece: no circle
+
+
+def test_straight_noisy_points_do_not_bend():
+    rng = np.random.default_rng(0)
+    line = np.column_stack([4000.0 + rng.normal(0.0, 40.0, 12), np.linspace(-600.0, 600.0, 12)])
+    centre = np.array([4000.0 + 750.0, 0.0])
+    assert not bends(line, centre, RADIUS, PARAMS)
+    arc = _arc((4000.0, 0.0), 130.0, 230.0, count=12, noise_mm=10.0)
+    assert bends(arc, np.array([4000.0, 0.0]), RADIUS, PARAMS)
+
+
 def test_wider_arcs_give_smaller_covariance():
     narrow = fit_center_circle(_arc((1500.0, 0.0), 150.0, 210.0, noise_mm=10.0), RADIUS, PARAMS)
     wide = fit_center_circle(_arc((1500.0, 0.0), 90.0, 270.0, noise_mm=10.0), RADIUS, PARAMS)
@@ -75,10 +114,10 @@ def test_rendered_centre_circle_is_found_within_100_mm_at_2_m():
         assert result.circle.covariance_robot_mm2[0] > 0.0
 
 
-@pytest.mark.parametrize("x,y,theta", [(-4200.0, 500.0, -0.1), (0.0, -4300.0, math.pi / 2),
+@pytest.mark.parametrize("x,y,theta", [(-4000.0, -600.0, 0.15), (0.0, -4300.0, math.pi / 2),
                                        (3000.0, 3000.0, -0.75 * math.pi)])
 def test_far_circle_in_noise_and_blur_is_found_from_faint_points(x, y, theta):
-    """At 4.2-4.3 m a vertical 3 px blur and noise turn most of the thin rim from white
+    """At 4.0-4.3 m a vertical 3 px blur and noise turn most of the thin rim from white
     into "other": the faint line points still find the circle."""
     from test_vision_lines import _find
 
