@@ -272,4 +272,6 @@ def sample(image_bgr: np.ndarray, grid: ScanGrid) -> np.ndarray:
     if image_bgr.shape[:2] != (grid.height_px, grid.width_px):
         raise ValueError(f"image is {image_bgr.shape[1]}x{image_bgr.shape[0]}, "
                          f"the grid {grid.width_px}x{grid.height_px}")
-    return image_bgr[grid.v_px, grid.u_px]
+    # One take at flat indices: much cheaper than 2D fancy indexing.
+    flat_index = grid.v_px * grid.width_px + grid.u_px
+    return np.take(image_bgr.reshape(-1, image_bgr.shape[2]), flat_index, axis=0)
