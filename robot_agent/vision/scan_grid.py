@@ -236,10 +236,10 @@ def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = Non
     index_in_line = np.arange(line_start[-1]) - line_start[line]
     step = (end - start) / np.maximum(span, 1e-9)[:, None] * params.sample_step_px
     # Per axis on flat arrays: cheaper than gathers and arithmetic on (N, 2) rows.
-    u = np.rint(start[line, 0] + index_in_line * step[line, 0])
-    v = np.rint(start[line, 1] + index_in_line * step[line, 1])
-    np.clip(u, 0.0, k.width_px - 1.0, out=u)
-    np.clip(v, 0.0, k.height_px - 1.0, out=v)
+    u = np.rint(start[:, 0].take(line) + index_in_line * step[:, 0].take(line))
+    v = np.rint(start[:, 1].take(line) + index_in_line * step[:, 1].take(line))
+    for axis, high in ((u, k.width_px - 1.0), (v, k.height_px - 1.0)):  # np.clip, cheaper
+        np.minimum(np.maximum(axis, 0.0, out=axis), high, out=axis)
     return ScanGrid(u.astype(np.int32), v.astype(np.int32), line_start, kind, line_angle,
                     ground_points(camera, u, v), k.width_px, k.height_px)
 
