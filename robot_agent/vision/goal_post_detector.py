@@ -93,6 +93,9 @@ class GoalPostDetectorParameters(Struct, frozen=True, forbid_unknown_fields=True
 _WIDTH_PROBE_SAMPLES = 31  # pixels read across the bar per width probe
 _VERTICAL_SAMPLES = 24  # pixels read along the post above the foot
 _BOTTOM_PROBES = 8  # width probes looking for the bar's bottom above the scanned foot
+_BOTTOM_FRACTIONS = np.linspace(0.0, 1.0, _BOTTOM_PROBES)
+_VERTICAL_FRACTIONS = np.linspace(0.0, 1.0, _VERTICAL_SAMPLES)
+_WIDTH_OFFSETS = np.linspace(-1.0, 1.0, _WIDTH_PROBE_SAMPLES)  # of the probe's half length
 
 
 class GoalPostDetector:
@@ -211,7 +214,7 @@ class GoalPostDetector:
         across = np.column_stack([-down[:, 1], down[:, 0]])
         room = np.maximum(seen_px, 2.0)
         reach = np.maximum(np.minimum(0.12 * height, room), 1.0)
-        search = 0.5 + (reach - 0.5)[:, None] * np.linspace(0.0, 1.0, _BOTTOM_PROBES)  # (K, L)
+        search = 0.5 + (reach - 0.5)[:, None] * _BOTTOM_FRACTIONS  # (K, L)
         widths, shifts, clean, _ = self._widths(image_bgr, pixels, feet, down, across, search,
                                                 expected)
         low, high = p.width_ratio_range
@@ -243,8 +246,7 @@ class GoalPostDetector:
                   | (np.abs(upper_widths[:, 0] - width) <= p.max_width_change * width + 1.5)))
         # Whiteness of the vertical from 2 px above the foot to 90 % of the post's height
         # (as far as the image shows it).
-        fractions = np.linspace(0.0, 1.0, _VERTICAL_SAMPLES)
-        lift = 2.0 + np.maximum(0.9 * height - 2.0, 0.0)[:, None] * fractions  # (K, V)
+        lift = 2.0 + np.maximum(0.9 * height - 2.0, 0.0)[:, None] * _VERTICAL_FRACTIONS  # (K, V)
         upper = feet[:, None, :] - lift[..., None] * down[:, None, :]
         colours, inside = read_pixels(image_bgr, upper)
         white_up = ((pixels.classify(colours) == WHITE) & inside).sum(axis=1)
@@ -277,9 +279,8 @@ class GoalPostDetector:
         cleanly (white in the middle, not reaching the probe's ends) and whether a jersey
         colour lies beside the bar (K,): a robot's arm or leg, not a post."""
         half = 1.6 * expected + 3.0
-        offsets = np.linspace(-1.0, 1.0, _WIDTH_PROBE_SAMPLES)
         centres = feet[:, None, :] - lifts[..., None] * down[:, None, :]  # (K, L, 2)
-        probes = (centres[:, :, None, :] + (half[:, None, None] * offsets)[..., None]
+        probes = (centres[:, :, None, :] + (half[:, None, None] * _WIDTH_OFFSETS)[..., None]
                   * across[:, None, None, :])  # (K, L, W, 2)
         colours, inside = read_pixels(image_bgr, probes)
         classes, _, saturation = pixels.classify_features(colours)
@@ -300,7 +301,7 @@ class GoalPostDetector:
         x, y, _ = plane_points_mm(camera, feet[:, 0], feet[:, 1], 0.0)
         ground = np.column_stack([x, y])
         away = ground - camera.position_field_mm[:2]
-        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
+        away /= np.maximum(np.sqrt(away[:, 0] ** 2 + away[:, 1] ** 2), 1e-9)[:, None]
         centres = ground + 0.5 * p.post_diameter_mm * away  # the foot is the front
         sides = self._sides(image_bgr, pixels, camera, feet, widths, centres)
         covariances = ground_covariance(camera, feet, 0.0, p.foot_sigma_px, p.covariance_floor_mm)

@@ -196,7 +196,8 @@ def down_directions_px(camera: CameraModel, pixels_px: np.ndarray) -> np.ndarray
     nadir = -camera.projection_matrix()[:, 2]  # image of the direction (0, 0, -1)
     pixels = np.atleast_2d(np.asarray(pixels_px, float))
     direction = nadir[:2] - pixels * nadir[2]
-    return direction / np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-12)
+    length = np.sqrt(direction[:, 0] ** 2 + direction[:, 1] ** 2)  # np.linalg.norm, cheaper
+    return direction / np.maximum(length, 1e-12)[:, None]
 
 
 @dataclass(frozen=True)

@@ -177,7 +177,7 @@ class RobotDetector:
         arm hides most of the jersey): standing, fallen or nothing."""
         p = self.params
         away = feet_mm - camera.position_field_mm[:2]
-        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
+        away /= np.maximum(np.sqrt(away[:, 0] ** 2 + away[:, 1] ** 2), 1e-9)[:, None]
         side = np.column_stack([-away[:, 1], away[:, 0]])
         centres = feet_mm + p.centre_offset_mm * away  # (R, 2)
         bases = feet_mm[:, None, :] + self._columns_mm[None, :, None] * side[:, None, :]  # (R, C, 2)
