@@ -788,7 +788,8 @@ class LineFinder:
         taken = np.zeros(len(points), bool)
         for part in (*(f.points for f in fragments), *circle_parts):
             taken[part] = True  # short chains (the mark's own) stay free
-        free = np.flatnonzero(~taken)
+        faint = points.faint if points.faint is not None else np.zeros(len(points), bool)
+        free = np.flatnonzero(~taken & ~faint)  # a faint blob is noise more often than a mark
         ground = points.ground_robot_mm
         if len(free) < params.mark_min_points:
             return None, None
