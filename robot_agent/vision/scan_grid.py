@@ -235,35 +235,27 @@ def build_scan_grid(camera: CameraModel, params: ScanGridParameters | None = Non
     line = np.repeat(np.arange(len(counts)), counts)
     index_in_line = np.arange(line_start[-1]) - line_start[line]
     step = (end - start) / np.maximum(span, 1e-9)[:, None] * params.sample_step_px
-    # Per axis on flat arrays: cheaper than gathers and arithmetic on (N, 2) rows.
-    u = np.rint(start[:, 0].take(line) + index_in_line * step[:, 0].take(line))
-    v = np.rint(start[:, 1].take(line) + index_in_line * step[:, 1].take(line))
-    for axis, high in ((u, k.width_px - 1.0), (v, k.height_px - 1.0)):  # np.clip, cheaper
-        np.minimum(np.maximum(axis, 0.0, out=axis), high, out=axis)
-    return ScanGrid(u.astype(np.int32), v.astype(np.int32), line_start, kind, line_angle,
-                    ground_points(camera, u, v), k.width_px, k.height_px)
+    # Per axis, 1D gathers and in-place clipping: cheaper than arithmetic on (N, 2) rows.
+    pixels = np.empty((len(line), 2))
+    for axis, high in ((0, k.width_px - 1.0), (1, k.height_px - 1.0)):
+        column = pixels[:, axis]
+        np.rint(start[:, axis].take(line) + index_in_line * step[:, axis].take(line), out=column)
+        np.minimum(np.maximum(column, 0.0, out=column), high, out=column)
+    return ScanGrid(pixels[:, 0].astype(np.int32), pixels[:, 1].astype(np.int32), line_start,
+                    kind, line_angle, ground_points(camera, pixels), k.width_px, k.height_px)
 
 
-def ground_points(camera: CameraModel, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
-    """(N, 2) ground point (camera model frame) of each pixel (u, v), NaN where its ray
+def ground_points(camera: CameraModel, pixels_px: np.ndarray) -> np.ndarray:
+    """(N, 2) ground point (camera model frame) of each pixel (N, 2), NaN where its ray
     does not go down to the ground."""
-    # The ray of pixel (u, v, 1) in the frame is M (u, v, 1) with M = R K^-1; it meets the
-    # ground at o + t r with t = -o_z / r_z, in homogeneous form (o_x r_z - o_z r_x,
-    # o_y r_z - o_z r_y, r_z): the inverse of the ground-to-image homography up to scale.
-    k = camera.intrinsics
-    rotation = camera.camera_to_field[:3, :3].tolist()
-    ox, oy, oz = camera.camera_to_field[:3, 3].tolist()
-    fx, fy, cx, cy = k.focal_x_px, k.focal_y_px, k.principal_x_px, k.principal_y_px
-    # Camera ray (1, (cx - u) / fx, (cy - v) / fy): coefficients of u, v and 1 per row.
-    ray = [(-r[1] / fx, -r[2] / fy, r[0] + r[1] * cx / fx + r[2] * cy / fy) for r in rotation]
-    rows = [tuple(ox * z - oz * x for x, z in zip(ray[0], ray[2])),
-            tuple(oy * z - oz * y for y, z in zip(ray[1], ray[2])), ray[2]]
-    x, y, w = (row[0] * u_px + row[1] * v_px + row[2] for row in rows)
-    points = np.empty((len(w), 2))
+    inverse = np.linalg.inv(camera.ground_to_image_homography())
+    ground = pixels_px @ inverse[:, :2].T + inverse[:, 2]
+    horizon = camera.horizon_line()
+    below = (horizon.signed_distance_px(pixels_px) > 0.0) if horizon is not None \
+        else np.full(len(pixels_px), camera.camera_to_field[2, 0] < 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        np.divide(x, w, out=points[:, 0])
-        np.divide(y, w, out=points[:, 1])
-    points[w >= 0.0] = np.nan  # w is the ray's field z: only rays going down meet the ground
+        points = ground[:, :2] / ground[:, 2:3]
+    points[~below] = np.nan
     return points
 
 
