@@ -391,7 +391,7 @@ class VisionTally:
 
 
 # --------------------------------------------------------------------------- bench
-def _renderer(params: VisionBenchParameters, noisy: bool, dark: bool, blur_direction_deg: float,
+def variant_renderer(params: VisionBenchParameters, noisy: bool, dark: bool, blur_direction_deg: float,
               cache: dict[float, CameraRenderer]) -> CameraRenderer:
     """Renderers by blur direction (the blur kernel is fixed per renderer)."""
     key = round(blur_direction_deg, 1) if noisy else 0.0
@@ -414,11 +414,11 @@ def bench_vision(frames: int = 1000, seed: int = 0, classifier: ClassifierName =
     params = params or VisionBenchParameters()
     pipeline = VisionPipeline(classifier=classifier)
     renderers: dict[float, CameraRenderer] = {}
-    intrinsics = _renderer(params, noisy, dark, 0.0, renderers).intrinsics  # all share them
+    intrinsics = variant_renderer(params, noisy, dark, 0.0, renderers).intrinsics  # all share them
     tally = VisionTally()
     for index in range(frames):
         frame = random_frame(np.random.default_rng([seed, index]), params, intrinsics)
-        renderer = _renderer(params, noisy, dark, frame.blur_direction_deg, renderers)
+        renderer = variant_renderer(params, noisy, dark, frame.blur_direction_deg, renderers)
         scene = frame.scene
         image = renderer.render(scene, frame.camera, np.random.default_rng([seed, index, 1]))
         camera = camera_model_from_sensors(frame.camera, renderer.intrinsics, scene.head_yaw_rad,

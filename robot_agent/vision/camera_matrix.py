@@ -26,6 +26,7 @@ from robot_agent.hardware.camera.camera_model import (
 )
 from robot_agent.motion_engine import nao_model as nao
 from robot_agent.motion_engine.kinematics import leg_forward, sole_position
+from robot_agent.vision.object_scans import ground_covariance
 
 MM_PER_M = 1000.0
 
@@ -85,11 +86,6 @@ def ground_covariance_robot_mm2(camera: CameraModel, points_robot_mm: np.ndarray
     differences in u and v (range errors grow with the square of the distance)."""
     points = np.asarray(points_robot_mm, float).reshape(-1, 2)
     pixels, _ = camera.project_field_to_pixel(np.column_stack([points, np.zeros(len(points))]))
-    ground_u, _ = camera.back_project_pixel_to_ground(pixels + np.array([1.0, 0.0]))
-    ground_v, _ = camera.back_project_pixel_to_ground(pixels + np.array([0.0, 1.0]))
-    du, dv = ground_u[:, :2] - points, ground_v[:, :2] - points
-    scale = pixel_sigma_px ** 2
-    covariance = scale * np.column_stack([du[:, 0] ** 2 + dv[:, 0] ** 2,
-                                          du[:, 0] * du[:, 1] + dv[:, 0] * dv[:, 1],
-                                          du[:, 1] ** 2 + dv[:, 1] ** 2])
-    return np.where(np.isfinite(covariance), covariance, 1e12)
+    covariance = np.array(ground_covariance(camera, pixels, 0.0,
+                                            (pixel_sigma_px, pixel_sigma_px), 0.0), float)
+    return np.where(np.isfinite(covariance), covariance, 1e12).reshape(-1, 3)

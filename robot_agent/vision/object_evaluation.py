@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robot_agent.hardware.camera.camera_model import CameraModel
-from robot_agent.hardware.camera.renderer import CameraImageParameters, CameraRenderer
+from robot_agent.hardware.camera.renderer import CameraRenderer
 from robot_agent.hardware.camera.scene import CameraScene
 from robot_agent.vision.ball_detector import BallDetector
-from robot_agent.vision.bench import VisionBenchParameters, random_frame
+from robot_agent.vision.bench import VisionBenchParameters, random_frame, variant_renderer
 from robot_agent.vision.color_classifier import make_classifier
 from robot_agent.vision.goal_post_detector import GoalPostDetector
 from robot_agent.vision.ground_truth import frame_truth
@@ -140,14 +140,8 @@ def evaluate(frames: int, seed: int, *, noisy: bool = False, dark: bool = False,
     renderers: dict[float, CameraRenderer] = {}
 
     def renderer_for(blur_direction_deg: float) -> CameraRenderer:
-        key = round(blur_direction_deg, -1) if noisy else 0.0  # blur directions to 10 deg
-        if key not in renderers:
-            renderers[key] = CameraRenderer(CameraImageParameters(
-                noise_sigma_levels=bench.noise_sigma_levels if noisy else 0.0,
-                motion_blur_px=bench.motion_blur_px if noisy else 0.0,
-                motion_blur_direction_deg=key,
-                brightness_factor=bench.dark_brightness if dark else 1.0))
-        return renderers[key]
+        # blur directions rounded to 10 deg (fewer renderers than the bench's 0.1 deg)
+        return variant_renderer(bench, noisy, dark, round(blur_direction_deg, -1), renderers)
 
     intrinsics = renderer_for(0.0).intrinsics
     colour = make_classifier(classifier)
