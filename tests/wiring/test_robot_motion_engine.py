@@ -102,15 +102,18 @@ def test_kinematic_robot_walks_to_the_ball_and_kicks_it_towards_the_goal():
 
 
 @pytest.mark.slow
-def test_articulated_robot_walks_to_the_ball_without_falling():
+def test_articulated_robot_walks_to_the_ball_and_kicks_it_without_falling():
     start = Pose2D(-2000.0, 0.0, 0.0)
     loop = Loop("dynamic", start, (-1000.0, 0.0))
-    falls = 0
+    falls, closest_mm = 0, math.inf
     for _ in range(round(12_000 / MOTION_TICK_MS)):
         loop.step()
         falls += loop.stack.representation(MotionEngineState).motion == "fallen"
+        closest_mm = min(closest_mm, loop.ball_distance_mm())
     assert falls == 0
-    assert loop.ball_distance_mm() < 400.0, f"{loop.ball_distance_mm():.0f} mm from the ball"
+    assert closest_mm < 400.0, f"never closer than {closest_mm:.0f} mm to the ball"
+    bx, by = loop.ball()
+    assert math.hypot(bx + 1000.0, by) > 300.0, "the ball was not kicked"
 
 
 @pytest.mark.slow
