@@ -26,9 +26,9 @@ to ``maxSpeedXForwardOmni`` while also walking sideways or turning), moving aver
 and per axis at most ``maxAcc*`` acceleration, for at most ``accDelay*`` frames (then the
 request applies directly). Each step is planned with the speed of the tick it is planned.
 
-Turning while walking (speed requests): the body yaw lags R by about one step's turn, so
-each step's translation is turned back by that turn (else the robot crabs: at 0.1 m/s
-and 0.5 rad/s it drifted 0.012 m/s sideways in its own frame).
+Turning while walking (speed requests): the body yaw lags R by half a step's turn on
+average, so each step's translation is turned back by that much (else the robot crabs:
+at 0.2 m/s and 0.5 rad/s it drifts 0.014 m/s sideways in its own frame).
 
 Heading control (speed requests): the engine's ``heading_correction`` (rad/s, from the
 gyro) is added to each planned step's turn, not to the request: so the forward limit
@@ -420,9 +420,11 @@ class PatternGenerator:
             turn = v[2] + self.heading_correction
             dx, dy, dth = poses.arc((v[0], v[1], turn), half)
             # Turning, the body yaw (the mean of the feet, the trailing foot only follows
-            # parallel) lags R by about one step's turn: R's translation is turned back
-            # by it, so that the body moves at the requested (vx, vy) in its own frame.
-            c, s = math.cos(dth), math.sin(dth)
+            # parallel) lags R by half a step's turn on average: over the single support
+            # of a step from R_j to R_(j+1) it goes from R_j's yaw less one step's turn to
+            # R_j's. R's translation is turned back by that lag, so that the body moves at
+            # the requested (vx, vy) in its own frame.
+            c, s = math.cos(dth / 2.0), math.sin(dth / 2.0)
             return (c * dx + s * dy, -s * dx + c * dy, dth), v
         if r.kind == "target" and r.target is not None:
             # Reached when the robot would stand on the target after closing now (the

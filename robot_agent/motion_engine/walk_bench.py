@@ -99,23 +99,23 @@ class Trial:
 
     def robot_frame_speed(self, start_s: float, end_s: float | None = None,
                           period_s: float = 0.0) -> tuple[float, float, float]:
-        """The mean (vx, vy, vr) in the robot frame from ``start_s`` to the end (``end_s``):
-        each piece of ``period_s`` (a gait cycle, so that the sway cancels; 0: one piece)
-        gives the constant speed of the arc between its two poses, and the pieces are
-        averaged (the turn over the whole span)."""
+        """The mean (vx, vy, vr) in the robot frame from ``start_s`` to the end (``end_s``).
+        With ``period_s`` (a gait cycle) every span of one period that fits, starting at
+        each tick, gives the constant speed of the arc between its two poses, and these are
+        averaged; without, the span is the whole track (one arc). Why every start: while
+        turning, the robot-frame speed of a point depends on where it is on the body
+        (v + w x r), and the torso sways about the feet within a cycle; arcs that all start
+        at one phase of the sway measure a point off the body's centre (at 0.5 rad/s a
+        25 mm sway moves vx by 12 mm/s), averaged over every phase they measure its mean."""
         rows = [r for r in self.track if r[0] >= start_s and (end_s is None or r[0] <= end_s)]
         if len(rows) < 2:
             return (0.0, 0.0, 0.0)
         ticks = len(rows) - 1
+        per = ticks
         if period_s > 0.0:
             dt = (rows[-1][0] - rows[0][0]) / ticks
-            per = max(1, round(period_s / dt))
-            ticks = ticks // per * per if ticks >= per else ticks
-        else:
-            per = ticks
-        rows = rows[:ticks + 1]
-        speeds = [_arc_speed(rows[i], rows[min(i + per, ticks)])
-                  for i in range(0, ticks, per)]
+            per = min(ticks, max(1, round(period_s / dt)))
+        speeds = [_arc_speed(rows[i], rows[i + per]) for i in range(ticks - per + 1)]
         vx = float(np.mean([v[0] for v in speeds]))
         vy = float(np.mean([v[1] for v in speeds]))
         return (vx, vy, (rows[-1][3] - rows[0][3]) / (rows[-1][0] - rows[0][0]))

@@ -46,16 +46,14 @@ def test_walks_at_the_requested_speed(speed):
             assert m == pytest.approx(r, rel=0.1)
 
 
-def test_walks_an_omni_directional_request_roughly():
-    """Forward, sideways and turning at once: it walks, each component in its direction,
-    though not all within 10 %: forward about 15 % fast, sideways 10 % slow (the planned
-    CoM itself lags the step reference sideways while turning: the engine's own odometry
-    reads (0.113, 0.046, 0.5) for this request)."""
-    trial = wb.run_trial(wb.OMNI_SPEED, 12.0)
+@pytest.mark.parametrize("speed", [wb.OMNI_SPEED, (0.1, -0.05, -0.5), (0.2, 0.0, 0.5)])
+def test_walks_an_omni_directional_request_within_ten_percent(speed):
+    """Forward, sideways and turning at once, each component within 10 % of its own."""
+    trial = wb.run_trial(speed, 12.0)
     assert trial.fell_s is None
     measured = trial.robot_frame_speed(wb.SETTLE_S + wb.MEASURE_FROM_S, period_s=wb.gait_cycle_s())
-    for m, r in zip(measured, wb.OMNI_SPEED):
-        assert m == pytest.approx(r, rel=0.2)
+    for m, r in zip(measured, speed):
+        assert m == pytest.approx(r, rel=0.1, abs=0.01 if r == 0.0 else 0.0)
 
 
 def test_stops_within_one_step_of_the_request():
