@@ -71,16 +71,21 @@ def test_turning_covers_the_requested_angle_within_ten_percent(speed):
     assert math.hypot(x, y) < 0.05  # turning on the spot
 
 
+def _steady_speed(speed) -> np.ndarray:
+    """The mean planned motion per tick (robot frame, m/s, m/s, rad/s) over ten gait
+    cycles once a walk at ``speed`` is up to speed."""
+    frames = _walk(_engine(), speed, 8.0)
+    cycle = round(PARAMS.step_duration / DT)
+    steady = frames[300:300 + 10 * cycle]
+    return np.mean([f.torso_delta for f in steady], axis=0) / DT
+
+
 @pytest.mark.parametrize("speed", [(0.3, 0.0, 0.0), (0.0, 0.15, 0.0), (0.0, 0.0, 1.0),
                                    (0.15, 0.1, 0.5), (0.2, -0.05, -0.8), (-0.1, 0.1, 0.0)])
 def test_steady_state_speed_in_the_robot_frame_is_the_request(speed):
     """Omni-directional: the mean planned motion per tick, robot frame, over whole gait
     cycles once the walk is up to speed."""
-    engine = _engine()
-    frames = _walk(engine, speed, 8.0)
-    cycle = round(PARAMS.step_duration / DT)
-    steady = frames[300:300 + 10 * cycle]
-    mean = np.mean([f.torso_delta for f in steady], axis=0) / DT
+    mean = _steady_speed(speed)
     for got, wanted in zip(mean, speed):
         assert got == pytest.approx(wanted, abs=0.1 * max(abs(v) for v in speed) + 1e-3)
 
@@ -91,11 +96,7 @@ def test_turning_walk_moves_at_the_request_on_every_axis(speed):
     """The body's yaw lags the step reference while turning; the plan makes up for it, so
     that each component is within 10 % of its own request (the crab while turning shows
     as a sideways speed of its own: 0.014 m/s at 0.2 m/s and 0.5 rad/s uncorrected)."""
-    engine = _engine()
-    frames = _walk(engine, speed, 8.0)
-    cycle = round(PARAMS.step_duration / DT)
-    steady = frames[300:300 + 10 * cycle]
-    mean = np.mean([f.torso_delta for f in steady], axis=0) / DT
+    mean = _steady_speed(speed)
     for got, wanted in zip(mean, speed):
         assert got == pytest.approx(wanted, abs=0.1 * abs(wanted) + 0.005)
 
