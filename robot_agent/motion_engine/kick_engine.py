@@ -19,12 +19,14 @@ that moment. Kicks start and end in the walking engine's standing posture.
   ``strikeHeight``) on the same tick, and keep going for the follow-through
   (``followThrough`` at the strike speed) so the lagging servos are still at full speed
   at the ball; the other joints move linearly. The torso leans over the strike, front
-  kicks back (``STRIKE_LEAN_BACK_RAD``), side kicks away from the ball's way
-  (``SIDE_STRIKE_ROLL_RAD``), the standing leg's pitch (roll) joints speeding up into the
+  kicks back (``strikeLeanBack``), side kicks away from the ball's way
+  (``sideStrikeRoll``), the standing leg's pitch (roll) joints speeding up into the
   ball: on the DC-motor servos, whose torque falls to nothing at the no-load speed, the
   swinging joints cannot go faster, but a torso turning the same way as the leg adds its
-  speed about the hip to the foot's. A requested strike speed below the swing's top
-  speed slows the joints;
+  speed about the hip to the foot's (``kick_standup_bench.measure_kick`` on the DC-motor
+  Nao: front kicks upright 2.7 m, leaning back 0.2 rad 3.7 m, 0.25 rad falls now and
+  then; side kicks upright 0.53 m, rolled 0.05 rad 0.68 m, 0.1 rad fell in 2 of 20). A
+  requested strike speed below the swing's top speed slows the joints;
 * prepare back: the foot rises to the lift height, returns above its start and is put
   down where it was;
 * lean back: CoM and roll back to standing on both feet.
@@ -39,7 +41,7 @@ The kicking foot stays in a box around the standing foot (``maxReachX`` ahead,
 ``maxReachBack`` behind, ``maxReachY``, ``minFootDistance``); where that takes a front
 kick's contact pose off the ball (an outward kick of a ball at the inside of the foot), the
 foot touches it further in on its flat toe face, which pushes it along its normal all the
-same (up to ``FRONT_CONTACT_SHIFT_MAX_M``; ``KickPlan.contact_point``). The same
+same (up to ``frontContactShiftMax``; ``KickPlan.contact_point``). The same
 closed-form IK as the walk places both legs (the standing leg chooses the HipYawPitch). Geometry is static (slow lean, no ZMP dynamics):
 report 2.2 notes a fast kick cannot be stabilised reactively anyway.
 """
@@ -71,25 +73,7 @@ _TORSO_YAW_STEPS = 4
 # going on long would fold the leg at its joint limits.
 FOLLOW_TICKS_MAX = 6
 BACK_SWING_HEIGHT_MAX_M = 0.15  # the highest back-swing (the knee's way, see _plan)
-# Side kicks: the inner side's contact point this far ahead of the ankle (the foot reaches
-# 0.1 m ahead of it); far forward, so that a ball before the toes is still reached.
-SIDE_CONTACT_AHEAD_M = 0.06
-# Front kicks whose contact pose the reach box would move off the ball (the ball at the
-# inside of the foot, an outward kick: the feet would collide) touch it this far sideways
-# on the toe face at most (the face reaches 0.039 m inwards of the ankle, 0.05 m outwards).
-FRONT_CONTACT_SHIFT_MAX_M = 0.035
 CONTACT_CORRECTIONS = 2  # contact poses re-solved for the contact point's miss at most
-# Front kicks: the standing leg leans the torso back by this much over the strike, fastest
-# at the ball, as a real kicker does: the kicking hip, on the torso, swings the leg from a
-# torso turning back, so the foot gains the lean's speed about the hip (with the servos at
-# their no-load speed this is the one joint chain left to add to the foot's speed).
-# Measured on the DC-motor Nao (``kick_standup_bench.measure_kick``, 20 kicks): upright
-# 2.7 m, 0.2 rad 3.7 m; 0.25 rad and more fall now and then.
-STRIKE_LEAN_BACK_RAD = 0.2
-# Side kicks: the torso rolls away from the ball's way by this much (10 side kicks of seeds
-# 0 and 1: upright 0.53 m and 0.55 m, 0.05 rad 0.68 m and 0.67 m; 0.1 rad went further but
-# fell in 2 of 20).
-SIDE_STRIKE_ROLL_RAD = 0.05
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 
@@ -279,8 +263,8 @@ class KickEngine:
             # The flat toe face pushes the ball along its normal wherever it touches it: the
             # contact moves sideways on the toes by what the reach box took off the ankle.
             lateral = (along(0.0)[1] - contact_c[1]) / c
-            contact = (contact[0], min(max(lateral, -FRONT_CONTACT_SHIFT_MAX_M),
-                                       FRONT_CONTACT_SHIFT_MAX_M))
+            shift = p.front_contact_shift_max
+            contact = (contact[0], min(max(lateral, -shift), shift))
             cx, cy = c * contact[0] - s * contact[1], s * contact[0] + c * contact[1]
             contact_c, clipped = self._reach(kicking, standing, along(0.0))
         back_distance = p.prepare_distance if kind == "front" else p.side_prepare_distance
@@ -292,8 +276,8 @@ class KickEngine:
         # (the servos lag: they still are at the ball), and go on for the follow-through;
         # the other joints move linearly over the same time.
         saved = self._joints
-        strike_lean = (-STRIKE_LEAN_BACK_RAD, 0.0) if kind == "front" else (
-            0.0, math.copysign(SIDE_STRIKE_ROLL_RAD, direction))
+        strike_lean = (-p.strike_lean_back, 0.0) if kind == "front" else (
+            0.0, math.copysign(p.side_strike_roll, direction))
         hit = self._lean_pose(kind, (*contact_c, p.strike_height, yaw, 0.0), kicking,
                               *strike_lean)
         # Joints at their limits (a foot turned inwards: AnkleRoll) leave the contact point
@@ -490,7 +474,7 @@ class KickEngine:
         if kind == "front":
             return (self.params.foot_contact_front, 0.0)
         sign = 1.0 if kicking == nao.LEFT else -1.0  # the inner side is at -sign y
-        return (SIDE_CONTACT_AHEAD_M, -sign * self.params.foot_contact_side)
+        return (self.params.foot_contact_side_ahead, -sign * self.params.foot_contact_side)
 
     def _solve(self, com: tuple[float, float], height: float, roll: float,
                foot: tuple[float, float, float, float, float], kicking: int,

@@ -268,6 +268,10 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
     follow_through: float  # m, strike continues this far past the ball centre
     foot_contact_front: float  # m, front kick: contact point ahead of the ankle
     foot_contact_side: float  # m, side kick: contact point inwards of the ankle
+    foot_contact_side_ahead: float  # m, side kick: contact point ahead of the ankle
+    front_contact_shift_max: float  # m, front kick: contact moved sideways on the toes at most
+    strike_lean_back: float  # rad, front kick: torso leaned back over the strike
+    side_strike_roll: float  # rad, side kick: torso rolled away from the ball's way
     ball_radius: float  # m
     front_angle_max: float  # rad, front kick directions 0 .. this
     side_angle_min: float  # rad, side kick directions this .. side_angle_max
@@ -304,6 +308,12 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 <= self.follow_through <= 0.15, "followThrough", "in [0, 0.15] m")
         _check(0.0 <= self.foot_contact_front <= 0.1, "footContactFront", "in [0, 0.1] m")
         _check(0.0 <= self.foot_contact_side <= 0.05, "footContactSide", "in [0, 0.05] m")
+        _check(0.0 <= self.foot_contact_side_ahead <= 0.1, "footContactSideAhead",
+               "in [0, 0.1] m (the toes are 0.1 m ahead of the ankle)")
+        _check(0.0 <= self.front_contact_shift_max <= 0.039, "frontContactShiftMax",
+               "in [0, 0.039] m (the toe face's inner edge)")
+        _check(0.0 <= self.strike_lean_back <= 0.3, "strikeLeanBack", "in [0, 0.3] rad")
+        _check(0.0 <= self.side_strike_roll <= 0.2, "sideStrikeRoll", "in [0, 0.2] rad")
         _check(0.0 < self.ball_radius <= 0.1, "ballRadius", "in (0, 0.1] m")
         _check(0.0 <= self.front_angle_max < self.side_angle_min <= self.side_angle_max
                <= math.pi / 2.0, "frontAngleMax/sideAngleMin/sideAngleMax",

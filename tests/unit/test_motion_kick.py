@@ -20,10 +20,6 @@ from robot_agent.motion_engine.kick_engine import (
     PHASES,
     PREPARE,
     PREPARE_BACK,
-    SIDE_CONTACT_AHEAD_M,
-    FRONT_CONTACT_SHIFT_MAX_M,
-    SIDE_STRIKE_ROLL_RAD,
-    STRIKE_LEAN_BACK_RAD,
     KickEngine,
     kick_direction,
 )
@@ -188,7 +184,7 @@ def test_a_front_kick_leans_the_torso_back_fastest_at_the_ball(ball, target):
     prepared = [f for f in frames if f.phase == PREPARE][-1]
     assert _torso_pitch(prepared) == pytest.approx(0.0, abs=0.01)  # upright at the back-swing
     pitches = [_torso_pitch(f) for f in execute[:plan.contact_ticks]]
-    assert pitches[-1] == pytest.approx(-STRIKE_LEAN_BACK_RAD, abs=0.01)  # back at the ball
+    assert pitches[-1] == pytest.approx(-KICK.strike_lean_back, abs=0.01)  # back at the ball
     assert max(pitches) < 0.01  # never forward
     assert np.all(np.diff(pitches[len(pitches) // 2:]) < 0.0)  # turning back into the ball
     mean_rate = (pitches[-1] - _torso_pitch(prepared)) / plan.contact_ticks
@@ -208,7 +204,7 @@ def test_a_side_kick_rolls_the_torso_away_from_the_ball_s_way(ball, direction_de
     prepared = [f for f in frames if f.phase == PREPARE][-1]
     rolled = _torso_roll(execute[plan.contact_ticks - 1]) - _torso_roll(prepared)
     # the ball goes left (+y): the torso's top goes right, and the other way round
-    assert rolled == pytest.approx(math.copysign(SIDE_STRIKE_ROLL_RAD, direction), abs=0.01)
+    assert rolled == pytest.approx(math.copysign(KICK.side_strike_roll, direction), abs=0.01)
     assert max(abs(_torso_pitch(f)) for f in execute) < 0.01
 
 
@@ -221,7 +217,7 @@ def test_an_outward_kick_of_a_ball_at_the_inside_strikes_it_further_in_on_the_to
     plan = frames[-1].plan
     assert not plan.clipped
     inwards = 1.0 if plan.kicking_side == nao.RIGHT else -1.0  # the foot's inner side
-    assert 0.005 < inwards * plan.contact_point[1] <= FRONT_CONTACT_SHIFT_MAX_M
+    assert 0.005 < inwards * plan.contact_point[1] <= KICK.front_contact_shift_max
     hit = [f for f in frames if f.phase == EXECUTE][plan.contact_ticks - 1]
     assert _contact_point(hit)[:2] == pytest.approx(ball, abs=0.002)
     rot, _ = _kicking_foot(hit)
@@ -258,7 +254,7 @@ def test_a_side_kick_swings_hip_roll_at_full_speed_into_the_ball():
     # The inner side's contact point on the ball centre, moving along the kick direction.
     rot, ankle = _kicking_foot(hit)
     up = KICK.ball_radius - KICK.strike_height - nao.FOOT_HEIGHT
-    point = ankle + rot @ np.array([SIDE_CONTACT_AHEAD_M, KICK.foot_contact_side, up])
+    point = ankle + rot @ np.array([KICK.foot_contact_side_ahead, KICK.foot_contact_side, up])
     assert point[:2] + FEET[nao.LEFT] == pytest.approx(ball, abs=0.003)
     assert plan.strike_speed > 0.3
 
