@@ -47,8 +47,10 @@ Sensors (``DynamicNao.sensors``; truth taken at the end of each tick, fresh nois
   to the encoder resolution.
 * accelerometer (m/s^2, torso frame, at the IMU position ``IMU_OFFSET_MM``): the proper
   acceleration averaged over the tick, (v_end - v_start) / tick - g, so a robot at rest
-  reads +9.81 along its z axis. Gyro (rad/s, torso frame): the torso's angular velocity at
-  the end of the tick. Both: + bias + N(0, std); a per-robot bias drawn once from
+  reads +9.81 along its z axis. Gyro (rad/s, torso frame): the torso's mean angular
+  velocity over the tick, from its turn since the last tick (the velocity at the end of the
+  tick alone read 12 % less yaw rate than the turn of a walking robot: the servos get new
+  targets every tick, so the body's motion within a tick repeats with the ticks). Both: + bias + N(0, std); a per-robot bias drawn once from
   N(0, bias_spread) is added on top of the configured bias.
 * FSR (kg, like LoLA; order front-left, front-right, rear-left, rear-right per foot): the
   normal forces of the contacts on each foot's sole, each contact shared among the four
@@ -296,6 +298,7 @@ class DynamicNao:
         self._push_substeps = 0
         # truth at the end of the last tick
         self._imu_velocity = np.zeros(3)
+        self._imu_rotation = _rotation_from_vector(*self.skeleton.getPositions()[0:3])  # torso -> world
         self._acc = np.array([0.0, 0.0, p.gravity_mps2])
         self._gyro = np.zeros(3)
         self._fsr = np.zeros(8)
@@ -442,7 +445,8 @@ class DynamicNao:
         self._target = angles.copy()
         self._target_full[self._dofs] = angles
         self._imu_velocity = np.zeros(3)
-        self._acc = -self._gravity @ _rotation_from_vector(*positions[0:3])  # at rest: -g, torso frame
+        self._imu_rotation = _rotation_from_vector(*positions[0:3])
+        self._acc = -self._gravity @ self._imu_rotation  # at rest: -g, torso frame
         self._gyro = np.zeros(3)
         self._fsr = np.zeros(8)
         self._fsr_sum_n = np.zeros(8)  # the substeps' forces since the last end_tick
@@ -537,7 +541,9 @@ class DynamicNao:
         acceleration = (velocity - self._imu_velocity) / tick_s
         self._imu_velocity = velocity
         self._acc = (acceleration - self._gravity) @ rotation  # world -> torso frame: R^T a
-        self._gyro = omega @ rotation
+        # the mean rate over the tick, torso frame: R_start^T R_end = exp([w] tick)
+        self._gyro = _rotation_vector(self._imu_rotation.T @ rotation) / tick_s
+        self._imu_rotation = rotation
 
         self._fsr = self._fsr_sum_n / (max(self._fsr_substeps, 1) * FSR_NEWTON_PER_KG)
         self._fsr_sum_n = np.zeros(8)

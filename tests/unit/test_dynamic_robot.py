@@ -14,7 +14,8 @@ import pytest
 from match_runtime.messages import Pose2D
 from world_sim.dynamic_bench import bench_dynamic
 from world_sim.dynamic_robot import (KNOCK_OVER_IMPULSE_NS, SAFE_IMPULSE_NS, DynamicParams, DynamicWorld,
-                                     NaoSensorParams, SensorNoise)
+                                     NaoSensorParams, SensorNoise, _rotation_from_vector,
+                                     _rotation_vector)
 from world_sim.nao_model import (FOOT_HEIGHT, FSR_LEFT_MM, JOINT_INDEX, JOINT_NAMES, STAND_POSE, TOTAL_MASS_KG,
                                  pose_array)
 
@@ -190,6 +191,24 @@ def test_gyro_sees_a_turn_in_the_torso_frame():
         gyro = nao.truth().gyro_radps
         peak = np.where(np.abs(gyro) > np.abs(peak), gyro, peak)
     assert abs(peak[0]) > 0.1 and abs(peak[0]) > 3 * abs(peak[1])
+
+
+def test_gyro_is_the_mean_rate_of_the_tick_not_the_velocity_at_its_end():
+    """The torso turned 0.01 rad about the vertical since the last tick and is at rest now:
+    the gyro reads the tick's mean rate (1 rad/s about the world's z axis, in the torso
+    frame), not the velocity at the end of the tick (0)."""
+    world = _world()
+    nao = world.robot(KEY)
+    _run(world, 0.1)
+    q = nao.skeleton.getPositions()
+    before = _rotation_from_vector(*q[:3])
+    turn = _rotation_from_vector(0.0, 0.0, 0.01)
+    q[:3] = _rotation_vector(turn @ before)
+    nao.skeleton.setPositions(q)
+    nao.skeleton.setVelocities(np.zeros(len(q)))
+    nao.end_tick(TICK)
+    expected = before.T @ np.array([0.0, 0.0, 0.01 / TICK])
+    assert nao.truth().gyro_radps == pytest.approx(expected, abs=1e-3)
 
 
 NOISY = NaoSensorParams(
