@@ -580,9 +580,6 @@ class DynamicNao:
         """Angle between the torso's z axis and the vertical."""
         return math.acos(min(max(self.torso_rotation()[2, 2], -1.0), 1.0))
 
-    def com_m(self) -> np.ndarray:
-        return self.skeleton.getCOM()
-
     def pose(self) -> Pose2D:
         """Torso position on the ground and heading of its x axis (field frame, mm / rad)."""
         positions = self.skeleton.getPositions()

@@ -196,7 +196,6 @@ NAO_JOINTS: tuple[JointSpec, ...] = (
 
 JOINT_NAMES: tuple[str, ...] = tuple(j.name for j in NAO_JOINTS)
 JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINT_NAMES)}
-LINK_NAMES: tuple[str, ...] = tuple(link.name for link in NAO_LINKS)
 TOTAL_MASS_KG: float = sum(link.mass_kg for link in NAO_LINKS)
 
 # A stand: knees bent (whole-body CoM 0.264 m and torso origin 0.315 m above the ground), torso upright,
@@ -256,9 +255,6 @@ class NaoModel:
     @property
     def torso(self):
         return self.bodies["Torso"]
-
-    def joint_positions(self) -> np.ndarray:
-        return self.skeleton.getPositions()[self.dof_index]
 
 
 def _add_shape(body, spec, keep_alive: list, shapes: dict[int, str], link_name: str,
@@ -357,12 +353,6 @@ def build_nao(name: str = "nao", friction: float = 1.0, restitution: float = 0.0
         speed_radps=np.array([s.speed_radps for s in specs]),
         stall_torque_nm=np.array(stall_torques),
         shapes=shapes, keep_alive=keep_alive)
-
-
-def build_nao_skeleton(name: str = "nao"):
-    """Just the DART skeleton of ``build_nao``. The skeleton owns its bodies and joints;
-    use ``build_nao`` to get the joint and body handles and the shape map."""
-    return build_nao(name).skeleton
 
 
 def pose_array(pose: dict[str, float] | None = None) -> np.ndarray:

@@ -141,14 +141,6 @@ def _np_mat(m: Mat) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- public rotations
-def rot_x(a: float) -> np.ndarray:
-    return _np_mat(_rx(a))
-
-
-def rot_y(a: float) -> np.ndarray:
-    return _np_mat(_post_y(_IDENTITY, a))
-
-
 def rot_z(a: float) -> np.ndarray:
     return _np_mat(_rz(a))
 
@@ -189,12 +181,6 @@ def _leg_frames(side: int, q: Sequence[float]) -> list[tuple[Mat, Vec]]:
     r = _post_x(r, q[5])
     frames.append((r, p))
     return frames
-
-
-def leg_frames(side: int, q: Sequence[float]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The six link frames of a leg (after HipYawPitch, HipRoll, HipPitch, KneePitch,
-    AnklePitch, AnkleRoll) in the torso frame; the last one is the ankle."""
-    return [(_np_mat(r), np.array(p)) for r, p in _leg_frames(side, [float(v) for v in q])]
 
 
 def leg_forward(side: int, q: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
@@ -463,10 +449,3 @@ def center_of_mass_list(angles: Sequence[float]) -> Vec:
 def center_of_mass(angles: np.ndarray | Sequence[float]) -> np.ndarray:
     """The robot's centre of mass (m, torso frame) for all 26 joint angles."""
     return np.array(center_of_mass_list([float(v) for v in angles]))
-
-
-def leg_mass_moment(side: int, q: Sequence[float]) -> np.ndarray:
-    """Sum of mass * CoM (kg m, torso frame) of the six links of a leg."""
-    total = [0.0, 0.0, 0.0]
-    _leg_moment(total, side, [float(v) for v in q])
-    return np.array(total)

@@ -74,7 +74,6 @@ LEFT, RIGHT = 0, 1
 LEG_START = (L_LEG, R_LEG)
 ARM_START = (L_ARM, R_ARM)
 SIDE_SIGN = (1.0, -1.0)  # y mirror of the left (+1) and right (-1) side
-LEG_JOINTS = 6
 
 _LIMITS = {
     "HeadYaw": (-2.08567, 2.08567), "HeadPitch": (-0.67195, 0.51487),
@@ -111,11 +110,6 @@ def from_names(values, names) -> np.ndarray:
 def to_names(angles, names) -> list[float]:
     """The 26 angles (JOINT_NAMES order) as a list in the order of ``names``."""
     return [float(angles[JOINT_INDEX[name]]) for name in names]
-
-
-def clamp_joints(angles: np.ndarray) -> np.ndarray:
-    """The angles clipped to the joint limits (a new array); NaN becomes 0 first."""
-    return np.clip(np.nan_to_num(angles, nan=0.0), JOINT_MIN, JOINT_MAX)
 
 
 # --------------------------------------------------------------------------- masses (kg) and CoMs (m, link frame)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from world_sim import nao_model as nm
-from world_sim.nao_model import JOINT_NAMES, STAND_POSE, build_nao, build_nao_skeleton, pose_array
+from world_sim.nao_model import JOINT_NAMES, STAND_POSE, build_nao, pose_array
 
 EXPECTED_JOINTS = {
     "HeadYaw", "HeadPitch",
@@ -141,13 +141,6 @@ def test_stand_pose_is_within_limits_and_puts_the_com_at_about_0_265_m(model):
     # feet flat: the sole frames are parallel to the ground
     frame = model.bodies["LFoot"].getWorldTransform().matrix()
     assert frame[2, 2] == pytest.approx(1.0)
-
-
-def test_build_nao_skeleton_returns_a_skeleton():
-    skeleton = build_nao_skeleton("just_a_skeleton")
-    assert isinstance(skeleton, dart.dynamics.Skeleton)
-    assert skeleton.getName() == "just_a_skeleton"
-    assert skeleton.getNumBodyNodes() == 1 + 24
 
 
 def test_pose_array_rejects_unknown_joints():
