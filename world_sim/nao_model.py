@@ -30,7 +30,8 @@ skeleton keeps both joints (each leg has its own kinematics) and couples them as
 *servo pair*: both are SERVO joints, the servo layer (``dynamic_robot``) commands both with
 the same target and keeps them together (both track the common target from the pair's
 mean angle, plus a term pulling each towards the mean), and each joint gets half of the
-motor's torque limit, so the two limits sum to the one motor's (3.348 Nm). Loads on the
+motor's torque limit, so the two limits sum to the one motor's (3.348 Nm rated, 11.97 Nm
+stall for the DC-motor servos). Loads on the
 two legs in the same sense thus share the motor; what the pair cannot model is one leg's
 twist being carried over to the other through the shared shaft.
 (DART's bilateral MIMIC coupler constraint was tried first: with a SERVO reference joint
@@ -169,7 +170,7 @@ def _side_joints(side: str) -> list[JointSpec]:
         JointSpec(f"{side}ElbowRoll", f"{side}Elbow", f"{side}ForeArm", (0.0, 0.0, 0.0),
                   (0, 0, 1), *lim(-1.5446, -0.0349), 1.53, 7.19, 2.61),
         JointSpec(f"{side}WristYaw", f"{side}ForeArm", f"{side}Hand", (LOWER_ARM_LENGTH, 0.0, 0.0),
-                  (1, 0, 0), -1.8238, 1.8238, 0.41, 24.6, 1.22),
+                  (1, 0, 0), -1.8238, 1.8238, 0.41, 24.6, 0.76),  # RE-Max 17 at 50.61:1
         # legs (spl-facts)
         JointSpec(f"{side}HipYawPitch", "Torso", f"{side}Pelvis", (0.0, s * HIP_OFFSET_Y, -HIP_OFFSET_Z),
                   (0, _S2, -s * _S2), -1.14529, 0.740718, 3.348, 4.16, 11.97),
