@@ -1,4 +1,4 @@
-"""The ``spl`` command line: match, world, gc, robot, log, bench."""
+"""The ``spl`` command line: match, world, gc, robot, inject, view, dashboard, replay, log, bench."""
 
 from __future__ import annotations
 

@@ -4,9 +4,10 @@ It provides ``WalkOutput`` and ``Odometry`` (the kinematic body's interfaces) pl
 ``MotionEngineState`` (joint targets and stiffness for the articulated robot, the
 after-preview pose for behaviour, the active motion). ``DortmundWalkSensorProvider`` is
 the same module reading the robot's sensors from ``MotionSensorData`` (the hardware
-layer builds it every tick with :func:`motion_sensor_data`): FSRs and measured joint
-angles feed the ZMP/IP observer, the gyro the GyroTilt PID, both through an inertial
-filter the fall detection. The stack runs the sensor variant on the articulated robot
+layer builds it every tick with :func:`motion_sensor_data`): the gyro drives the heading
+control, gyro and accelerometer through an inertial filter the fall detection, and FSRs
+and measured joint angles the ZMP/IP observer, the gyro the GyroTilt PID and the step
+adaptation where the walking parameters turn these on (the default file does not). The stack runs the sensor variant on the articulated robot
 (``physics: dynamic``) and the plain one on the kinematic body, whose sensors are
 synthesized (see ``robot_agent.stack``).
 
