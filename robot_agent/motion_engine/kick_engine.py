@@ -23,9 +23,10 @@ that moment. Kicks start and end in the walking engine's standing posture.
   (``sideStrikeRoll``), the standing leg's pitch (roll) joints speeding up into the
   ball: on the DC-motor servos, whose torque falls to nothing at the no-load speed, the
   swinging joints cannot go faster, but a torso turning the same way as the leg adds its
-  speed about the hip to the foot's (``kick_standup_bench.measure_kick`` on the DC-motor
-  Nao: front kicks upright 2.7 m, leaning back 0.2 rad 3.7 m, 0.25 rad falls now and
-  then; side kicks upright 0.53 m, rolled 0.05 rad 0.68 m, 0.1 rad fell in 2 of 20). A
+  speed about the hip to the foot's (when the values were chosen,
+  ``kick_standup_bench.measure_kick`` on the DC-motor Nao gave front kicks upright 2.7 m,
+  leaning back 0.2 rad 3.7 m, 0.25 rad falling now and then; side kicks upright 0.53 m,
+  rolled 0.05 rad 0.68 m, 0.1 rad falling in 2 of 20; docs/benchmarks.md has today's). A
   requested strike speed below the swing's top speed slows the joints;
 * prepare back: the foot rises to the lift height, returns above its start and is put
   down where it was;
