@@ -77,7 +77,17 @@ FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams
 # seed 0): gain 0.5 with the 0.02 m deadband raises the push threshold from 1.75 to 2.0 N*s
 # (without it 1.75 with this feedback too); gain 1.0 survives about as many pushes of 2.0 N*s;
 # a forward gain of 1.0 on top knocks it over at 0.75 N*s (the walk's own pitching).
-FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.05, 0.0, 0.0],
+# Since the gyro reads the torso's mean rate over the tick, roll damping 0.05 lets most pushes
+# of 1.25 N*s fall (without feedback: 1.5); with 0.02 most survive up to 1.75 N*s (threshold
+# 2.0; pushes early in a single support, outwards over the support foot, fall from 1.5 N*s
+# on), 0.01 and 0.03 save no more pushes of 2.0 N*s, and the ZMP tracks as well (RMS
+# 47.3 mm at 0.02, 47.4 at 0.05).
+# Tried and left out: ending such a single support early (the swing foot lands at once, the
+# re-planned next step of the pushed-side foot goes out): 1 of 8 pushes of 2.0 N*s survive
+# instead of 3 (the robot already rolls over the support foot's edge, the landing foot
+# misses the floor); waiting at the start of a single support until its foot carries the
+# weight: none of 8 pushes of 1.25 N*s survive (roll damping 0.05; 3 without the wait).
+FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.02, 0.0, 0.0],
                             "stepAdaptationGain": 0.5}
 
 
