@@ -65,9 +65,6 @@ HEAD_STIFFNESS = 0.8
 _JOINT_MIN = nao.JOINT_MIN.tolist()
 _JOINT_MAX = nao.JOINT_MAX.tolist()
 _ANTI_WINDUP = 0.2  # rad, bound of the GyroTilt PID integral
-HEADING_HOLD_MAX_TURN = 0.1  # rad/s: heading control only holds a (nearly) straight course;
-# turning, the feet's yaw slip varies from step to step and correcting it a preview late
-# made fast turns slip more (60 deg/s asked: 49-66 measured with it, 55-56 without)
 HEADING_START_STEPS = 2  # heading control integrates from the step after these
 ADAPT_UNTIL = 0.9  # share of the single support in which step adaptation moves the landing
 ADAPT_MIN_M = 0.002
@@ -365,11 +362,11 @@ class WalkingEngine:
         """Heading control while walking at a speed: the gyro's yaw rate against the
         step's planned turn, integrated, turned into a correction of the steps still to be
         planned (so it acts a preview later). Feet slip in yaw, so without it a straight
-        walk drifts (turning requests are left alone, see HEADING_HOLD_MAX_TURN)."""
+        walk drifts and a turn goes too fast (on the DART Nao: 0.54 rad/s for 0.5 asked
+        while also walking, 65 deg/s for 60 on the spot)."""
         p = self.params
         if (yaw_rate is None or p.heading_control_gain == 0.0 or not walking
-                or self._request.kind != "speed"
-                or abs(self._request.speed[2]) > HEADING_HOLD_MAX_TURN):
+                or self._request.kind != "speed"):
             self._heading_error = 0.0
             self.pattern.heading_correction = 0.0
             return

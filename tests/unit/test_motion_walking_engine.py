@@ -344,11 +344,11 @@ def test_a_constant_zmp_error_moves_the_planned_com_smoothly():
     assert abs(ys[-1]) < 0.001  # and went back
 
 
-def _heading_run(yaw_rate, seconds: float = 6.0, **changes):
-    """Walk straight at 0.2 m/s with the gyro reporting ``yaw_rate``; the planned turn
-    of the steps (rad/s of the planned body yaw over the last second)."""
+def _heading_run(yaw_rate, seconds: float = 6.0, turn_radps: float = 0.0, **changes):
+    """Walk at 0.2 m/s (turning at ``turn_radps``) with the gyro reporting ``yaw_rate``; the
+    planned turn of the steps (rad/s of the planned body yaw over the last second)."""
     engine = _engine(**changes)
-    frames = _walk(engine, (0.2, 0.0, 0.0), seconds, WalkSensors(yaw_rate=yaw_rate))
+    frames = _walk(engine, (0.2, 0.0, turn_radps), seconds, WalkSensors(yaw_rate=yaw_rate))
     yaw = sum(f.torso_delta[2] for f in frames[-100:])
     return engine, yaw / 1.0
 
@@ -363,6 +363,15 @@ def test_heading_control_turns_against_a_measured_drift():
     assert turn == pytest.approx(0.0, abs=1e-9)
     _, turn = _heading_run(0.05, heading_control_gain=0.0)
     assert turn == pytest.approx(0.0, abs=1e-9)
+
+
+def test_heading_control_slows_a_turn_that_the_gyro_sees_too_fast():
+    # Asked 0.5 rad/s, the feet slip and the gyro reads 0.55: the steps turn less.
+    engine, turn = _heading_run(0.55, turn_radps=0.5)
+    assert engine.pattern.heading_correction < 0.0
+    assert turn < 0.5 - 0.02
+    _, turn = _heading_run(0.5, turn_radps=0.5)  # the gyro agrees with the plan
+    assert turn == pytest.approx(0.5, abs=0.01)
 
 
 def test_heading_control_is_bounded_and_reset_when_standing():
