@@ -219,7 +219,8 @@ def _rotation_from_vector(wx: float, wy: float, wz: float) -> np.ndarray:
 
 def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
     """The rotation vector (axis * angle) of a rotation matrix: the free joint's coordinates."""
-    cos_theta = min(max((np.trace(rotation) - 1.0) / 2.0, -1.0), 1.0)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation.tolist()
+    cos_theta = min(max((r00 + r11 + r22 - 1.0) / 2.0, -1.0), 1.0)
     theta = math.acos(cos_theta)
     if theta < 1e-9:
         return np.zeros(3)
@@ -228,9 +229,8 @@ def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
         k = int(np.argmax(axis))
         axis = (rotation[:, k] + np.eye(3)[:, k]) / (2.0 * axis[k])
         return axis / np.linalg.norm(axis) * theta
-    axis = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
-                     rotation[1, 0] - rotation[0, 1]]) / (2.0 * math.sin(theta))
-    return axis * theta
+    scale = theta / (2.0 * math.sin(theta))
+    return np.array([(r21 - r12) * scale, (r02 - r20) * scale, (r10 - r01) * scale])
 
 
 class DynamicNao:

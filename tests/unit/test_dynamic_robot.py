@@ -193,6 +193,17 @@ def test_gyro_sees_a_turn_in_the_torso_frame():
     assert abs(peak[0]) > 0.1 and abs(peak[0]) > 3 * abs(peak[1])
 
 
+@pytest.mark.parametrize("vector", [(0.0, 0.0, 0.0), (1e-7, 0.0, 0.0), (0.1, -0.2, 0.3),
+                                    (0.0, 0.0, math.pi - 1e-3), (0.0, 0.0, math.pi),
+                                    (-2.0, 1.0, 0.5)])
+def test_rotation_vector_inverts_the_rotation_matrix(vector):
+    vector = np.array(vector)
+    got = _rotation_vector(_rotation_from_vector(*vector))
+    assert _rotation_from_vector(*got) == pytest.approx(_rotation_from_vector(*vector), abs=1e-9)
+    if np.linalg.norm(vector) < math.pi - 1e-6:  # below a half turn the vector is unique
+        assert got == pytest.approx(vector, abs=1e-7)
+
+
 def test_gyro_is_the_mean_rate_of_the_tick_not_the_velocity_at_its_end():
     """The torso turned 0.01 rad about the vertical since the last tick and is at rest now:
     the gyro reads the tick's mean rate (1 rad/s about the world's z axis, in the torso
