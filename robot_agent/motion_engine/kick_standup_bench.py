@@ -21,8 +21,8 @@ the selector, body angles (roll, tilt) from the torso's orientation.
 
 ``measure_standup`` runs the stand-up trials alone; ``standup_trace`` records one. The
 kick and stand-up functions take ``physics`` (the world's ``PhysicsParams``; default: the
-dynamic fidelity with the world's default servo model), e.g. to measure the ``"dc_motor"``
-servos while they are not the default, or other contact parameters.
+dynamic fidelity with the world's default servo model, the DC motors), e.g. to measure the
+``"rated"`` servos or other contact parameters.
 """
 
 from __future__ import annotations

@@ -57,7 +57,6 @@ from robot_agent.motion_engine.parameters import WalkingParams
 from robot_agent.motion_engine.poses import Pose
 
 STAND, DOUBLE, SINGLE = 0, 1, 2
-PHASE_NAMES = ("stand", "double", "single")
 Speed = tuple[float, float, float]
 ZERO_SPEED: Speed = (0.0, 0.0, 0.0)
 _EPS_SPEED = 1e-4

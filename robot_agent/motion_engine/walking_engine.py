@@ -24,9 +24,11 @@ Pipeline of a tick (report 2.1, figure 2.1):
 6. the planned body motion: the CoM's ground point and the body yaw, as a displacement in
    the robot frame over this tick (``torso_delta``, what drives the kinematic world body),
    its integral (odometry), and the after-preview pose relative to the robot now;
-7. heading control (speed requests turning at most 0.1 rad/s, ``headingControlGain``):
-   the gyro's yaw rate minus the planned turn, integrated, corrects the turn of the steps
-   planned from now on.
+7. heading control (speed requests, ``headingControlGain``): the gyro's yaw rate minus
+   the planned turn, integrated, corrects the turn of the steps planned from now on;
+8. step adaptation (``stepAdaptationGain``, ``stepAdaptationForwardGain``, off by
+   default): the capture point's deviation, from the body lean and its rate, moves this
+   step's landing and the later ones (right after 2, before the controller).
 
 Units: SI inside (m, rad, s); robot frame x forward, y left.
 """
@@ -67,8 +69,8 @@ _JOINT_MAX = nao.JOINT_MAX.tolist()
 _ANTI_WINDUP = 0.2  # rad, bound of the GyroTilt PID integral
 HEADING_START_STEPS = 2  # heading control integrates from the step after these
 ADAPT_UNTIL = 0.9  # share of the single support in which step adaptation moves the landing
-ADAPT_MIN_M = 0.002
-LEAN_MEAN_S = 1.0  # time constant of the walk's own mean lean, which step adaptation ignores  # smaller landing changes are not worth re-planning the queue
+ADAPT_MIN_M = 0.002  # smaller landing changes are not worth re-planning the queue
+LEAN_MEAN_S = 1.0  # time constant of the walk's own mean lean, which step adaptation ignores
 GYRO_FILTER = 0.3  # first-order low-pass of the gyro rates into the GyroTilt PID (per tick)
 
 
@@ -233,12 +235,10 @@ class WalkingEngine:
         self._tilt = [0.0, 0.0, 0.0]  # integral, last rate, output (pitch)
         self._roll = [0.0, 0.0, 0.0]
         self._feet_t: list[tuple[float, float, float]] | None = None
-        self._stand_x = (0.0, 0.0)
         self._com_local: tuple[float, float, float] = (0.0, 0.0, -0.05)
         self._joints = self._stand_posture()
         self._filter.clear()
         self._pose = self._robot_pose((rest[0], rest[1]), rest[2])
-        self._last_frame: WalkFrame | None = None
         self._request = WalkRequest()
         self._heading_error = 0.0
         self._adapted_phase = STAND
@@ -247,16 +247,15 @@ class WalkingEngine:
 
     def _stand_posture(self) -> np.ndarray:
         """Joint angles standing on the rest feet with the CoM at zh (fixed point of the
-        CoM model), also setting R_local and the feet's stand x for the arm swing."""
+        CoM model), also setting R_local."""
         left, right = self.pattern.feet
         rest = self.pattern.rest_pose()
         joints: list[float] = [0.0] * nao.NUM_JOINTS
         for _ in range(12):
-            joints, _, feet = self._solve(rest[:2], rest[2], (0.0, 0.0),
+            joints, _, _ = self._solve(rest[:2], rest[2], (0.0, 0.0),
                                           (left[0], left[1], 0.0, left[2], 0.0),
                                           (right[0], right[1], 0.0, right[2], 0.0), 0.5)
             self._com_local = kin.center_of_mass_list(joints)
-        self._stand_x = (feet[0][0], feet[1][0])
         self._feet_t = None
         self._stand = np.array(joints)
         return joints
@@ -345,7 +344,6 @@ class WalkingEngine:
             fallen=False, reachable=reachable, foot_speed_limited=limited,
             phase=sample.phase, support=sample.support, com=com, zmp_ref=sample.zmp,
             zmp=(float(state[2, 0]), float(state[2, 1])), step=sample.step)
-        self._last_frame = frame
         return frame
 
     # ----------------------------------------------------------------------- pieces

@@ -181,10 +181,6 @@ class ZmpIpController:
         return self.state[0]
 
     @property
-    def com_velocity(self) -> np.ndarray:
-        return self.state[1]
-
-    @property
     def zmp(self) -> np.ndarray:
         return self.state[2]
 
