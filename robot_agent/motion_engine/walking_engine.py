@@ -361,7 +361,7 @@ class WalkingEngine:
         step's planned turn, integrated, turned into a correction of the steps still to be
         planned (so it acts a preview later). Feet slip in yaw, so without it a straight
         walk drifts and a turn goes too fast (on the DART Nao: 0.54 rad/s for 0.5 asked
-        while also walking, 65 deg/s for 60 on the spot)."""
+        while also walking, 61.6 deg/s for 60 on the spot)."""
         p = self.params
         if (yaw_rate is None or p.heading_control_gain == 0.0 or not walking
                 or self._request.kind != "speed"):
