@@ -57,7 +57,6 @@ from robot_agent.framework import (
     Stopwatch,
     load_parameters,
 )
-from robot_agent.hardware.camera_hardware import CameraHardware, CameraHardwareParameters
 from robot_agent.hardware.percept_oracle import PerceptOracle, PerceptOracleParameters
 from robot_agent.hardware.sim_hardware import SimHardware
 from robot_agent.modules.cognition.ball_model_provider import BallModelProvider
@@ -71,7 +70,6 @@ from robot_agent.modules.motion.head_joint_request_provider import (
     HeadJointRequestProvider,
 )
 from robot_agent.modules.motion.motion_output_provider import MotionOutputProvider
-from robot_agent.modules.perception.vision_percept_provider import VisionPerceptProvider
 from robot_agent.motion_engine.provider import DortmundWalkProvider, DortmundWalkSensorProvider
 from robot_agent.representations import (
     GameState,
@@ -89,7 +87,6 @@ COGNITION_MODULES: tuple[type[Module], ...] = (
     TeamMessageProvider, GcReturnProvider)
 # The hardware layer's parameter block per perception mode (the rest are module blocks).
 HARDWARE_BLOCKS = {"oracle": "PerceptOracle", "vision": "CameraHardware"}
-VISION_MODULES: tuple[type[Module], ...] = (VisionPerceptProvider,)
 
 
 class StackOutput(Struct, frozen=True):
@@ -106,9 +103,12 @@ def motion_modules_for(config: MatchConfig) -> tuple[type[Module], ...]:
 
 
 def cognition_modules_for(config: MatchConfig) -> tuple[type[Module], ...]:
-    """The cognition cycle: with ``perception="vision"`` the vision modules first."""
-    return (*VISION_MODULES, *COGNITION_MODULES) if config.perception == "vision" \
-        else COGNITION_MODULES
+    """The cognition cycle: with ``perception="vision"`` the vision modules first (imported
+    only then: their compiled kernels bring numba, about 57 MB per robot process)."""
+    if config.perception != "vision":
+        return COGNITION_MODULES
+    from robot_agent.modules.perception.vision_percept_provider import VisionPerceptProvider
+    return (VisionPerceptProvider, *COGNITION_MODULES)
 
 
 def load_parameter_file(path: str | Path) -> dict[str, Any]:
@@ -158,6 +158,10 @@ class RobotStack:
                                 debug=self.debug)
         rng = np.random.default_rng([seed, team, player])
         if config.perception == "vision":
+            from robot_agent.hardware.camera_hardware import (  # numba: only with vision
+                CameraHardware,
+                CameraHardwareParameters,
+            )
             camera_params = load_parameters(CameraHardwareParameters,
                                             parameters.get(hardware_block), hardware_block, source)
             self.hardware = SimHardware(CameraHardware(camera_params, rng, field))

@@ -71,6 +71,8 @@ class CameraHardwareParameters(Struct, frozen=True, forbid_unknown_fields=True):
 class CameraHardware:
     """The two cameras of one robot (renderer caches, alternation state, noise)."""
 
+    PROVIDES: tuple[type, ...] = (CameraImages,)  # on cognition ticks
+
     def __init__(self, params: CameraHardwareParameters | None = None,
                  rng: np.random.Generator | None = None, field: FieldDimensions = FIELD) -> None:
         self.params = params or CameraHardwareParameters()

@@ -13,10 +13,9 @@ only code above the world that sees the snapshot; nothing it returns carries gro
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from match_runtime.messages import SensorFrame, TeamMessageDelivery
-from robot_agent.hardware.camera_hardware import CameraHardware, CameraImages
 from robot_agent.hardware.percept_oracle import PerceptOracle
 from robot_agent.motion_engine.provider import motion_sensor_data
 from robot_agent.representations import (
@@ -31,6 +30,9 @@ from robot_agent.representations import (
     RobotPercepts,
 )
 
+if TYPE_CHECKING:  # the camera brings the vision kernels (numba): imported only with vision
+    from robot_agent.hardware.camera_hardware import CameraHardware
+
 _ORACLE_PERCEPTS: tuple[type, ...] = (BallPercepts, GoalPostPercepts, LineCrossingPercepts,
                                       RobotPercepts)
 _NO_PERCEPTS = tuple(kind() for kind in _ORACLE_PERCEPTS)
@@ -42,10 +44,11 @@ class SimHardware:
 
     def __init__(self, perception: PerceptOracle | CameraHardware) -> None:
         self.perception = perception
+        self._oracle = isinstance(perception, PerceptOracle)
         # Provided on cognition ticks only.
         self.cognition_provides: tuple[type, ...] = (
             GameControllerPackets, ReceivedTeamMessages,
-            *(_ORACLE_PERCEPTS if isinstance(perception, PerceptOracle) else (CameraImages,)))
+            *(_ORACLE_PERCEPTS if self._oracle else perception.PROVIDES))
         self._gc_packets: list[bytes] = []
         self._team_messages: list[TeamMessageDelivery] = []
         self._upright = FallDownState(fallen=False)
@@ -63,7 +66,7 @@ class SimHardware:
         team = ReceivedTeamMessages(messages=tuple(self._team_messages))
         self._gc_packets.clear()
         self._team_messages.clear()
-        if isinstance(self.perception, CameraHardware):
+        if not self._oracle:
             return tick + (gc, team, self.perception.capture(frame))
         percepts = _NO_PERCEPTS if frame.snapshot is None else \
             self.perception.perceive(frame.snapshot)
