@@ -1,4 +1,5 @@
-"""The ``spl`` command line: match, world, gc, robot, inject, view, dashboard, replay, log, bench."""
+"""The ``spl`` command line: match, world, gc, robot, inject, view, dashboard, replay, log,
+bench."""
 
 from __future__ import annotations
 

@@ -22,7 +22,8 @@ The walk is the Dortmund motion engine (``robot_agent.motion_engine.provider``),
 the match's physics (:func:`motion_modules_for`): on the articulated robot (``dynamic``) the
 sensor variant closes its loops over the measured joints, FSRs and IMU (heading control
 and fall detection by default; the ZMP observer, GyroTilt and step adaptation where the
-walking parameters turn them on), and its joint targets drive the body. On the kinematic body the engine runs open loop on its own plan
+walking parameters turn them on), and its joint targets drive the body. On the kinematic
+body the engine runs open loop on its own plan
 (its planned torso motion moves the body): that body's sensors are synthesized (joint
 angles echo the commanded targets, the FSR load follows a fixed gait clock that is not
 the engine's step phase, the accelerometer shows the body's planar acceleration as tilt),

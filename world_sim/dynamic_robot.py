@@ -50,7 +50,8 @@ Sensors (``DynamicNao.sensors``; truth taken at the end of each tick, fresh nois
   reads +9.81 along its z axis. Gyro (rad/s, torso frame): the torso's mean angular
   velocity over the tick, from its turn since the last tick (the velocity at the end of the
   tick alone read 12 % less yaw rate than the turn of a walking robot: the servos get new
-  targets every tick, so the body's motion within a tick repeats with the ticks). Both: + bias + N(0, std); a per-robot bias drawn once from
+  targets every tick, so the body's motion within a tick repeats with the ticks).
+  Both: + bias + N(0, std); a per-robot bias drawn once from
   N(0, bias_spread) is added on top of the configured bias.
 * FSR (kg, like LoLA; order front-left, front-right, rear-left, rear-right per foot): the
   normal forces of the contacts on each foot's sole, each contact shared among the four
@@ -298,7 +299,8 @@ class DynamicNao:
         self._push_substeps = 0
         # truth at the end of the last tick
         self._imu_velocity = np.zeros(3)
-        self._imu_rotation = _rotation_from_vector(*self.skeleton.getPositions()[0:3])  # torso -> world
+        # torso -> world at the end of the last tick (the gyro's turn starts there)
+        self._imu_rotation = _rotation_from_vector(*self.skeleton.getPositions()[0:3])
         self._acc = np.array([0.0, 0.0, p.gravity_mps2])
         self._gyro = np.zeros(3)
         self._fsr = np.zeros(8)

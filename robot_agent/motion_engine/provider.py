@@ -7,7 +7,8 @@ the same module reading the robot's sensors from ``MotionSensorData`` (the hardw
 layer builds it every tick with :func:`motion_sensor_data`): the gyro drives the heading
 control, gyro and accelerometer through an inertial filter the fall detection, and FSRs
 and measured joint angles the ZMP/IP observer, the gyro the GyroTilt PID and the step
-adaptation where the walking parameters turn these on (the default file does not). The stack runs the sensor variant on the articulated robot
+adaptation where the walking parameters turn these on (the default file does not). The
+stack runs the sensor variant on the articulated robot
 (``physics: dynamic``) and the plain one on the kinematic body, whose sensors are
 synthesized (see ``robot_agent.stack``).
 
