@@ -14,8 +14,9 @@ the selector, body angles (roll, tilt) from the torso's orientation.
   for 0.5 s, then the selector stands it up by itself (fallen state, tilt sign). Success:
   the selector has left the special action within ``standup_timeout_s`` and for the
   following 2 s the robot is never fallen and ends with its torso within 3 cm of the
-  standing height. The stand-up trials give the selector the gyro and the FSRs too (the
-  upright handover reads them); the kick trials only the body angles;
+  standing height. The stand-up trials give the selector the gyro, the FSRs and the
+  measured joint angles too (the upright handover and the stand-up's balance feedback
+  read them); the kick trials only the body angles;
 * referee: a robot that fell is put back on its feet (``referee_trial``): the selector
   must hand over to the stand instead of playing a stand-up, and the robot stays up.
 
@@ -85,6 +86,7 @@ class _Trial:
         truth = self.robot.truth()
         gyro = truth.gyro_radps
         return WalkSensors(gyro=(float(gyro[0]), float(gyro[1])), body_angles=self.body_angles(),
+                           joint_angles=nao.from_names(truth.joint_angles_rad, JOINT_NAMES),
                            fsr_left=tuple(truth.fsr_left_kg), fsr_right=tuple(truth.fsr_right_kg))
 
     def tick(self, command: MotionCommand, ball: tuple[float, float] | None = None):

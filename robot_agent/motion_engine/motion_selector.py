@@ -7,9 +7,10 @@ States and transitions (one :meth:`MotionSelector.tick` per 10 ms):
   tick the engine reports ``stable_to_stop`` (standing, CoM at rest);
 * ``kick``: the kick engine plays one kick from and back to the walk's standing posture
   (a kick request kicks once; it re-arms when the request kind changes); then ``walk``;
-* ``special``: a special action plays to its end (it is not interrupted); a held action
-  (``sit``, ``goalie_block``) keeps its last posture while requested, plays its exit
-  frames when left, then ``transition``;
+* ``special``: a special action plays to its end (it is not interrupted; its frames
+  marked ``balance`` read the body angles and joint angles, see special_actions); a held
+  action (``sit``, ``goalie_block``) keeps its last posture while requested, plays its
+  exit frames when left, then ``transition``;
 * ``transition``: joints interpolate to the walk's standing posture over
   ``crouchingDownPhaseLength``; then the walking engine restarts standing;
 * ``fallen``: body roll/tilt beyond ``fallDownAngle`` (walking engine or here) or the
@@ -256,7 +257,7 @@ class MotionSelector:
     def _special_tick(self, command: MotionCommand, head: tuple[float, float],
                       sensors: WalkSensors = NO_SENSORS) -> MotionFrame:
         player = self.special
-        frame = player.tick()
+        frame = player.tick(sensors.body_angles, sensors.joint_angles)  # balance feedback
         self._joints, self._stiffness = frame.joints, frame.stiffness
         if frame.done:
             action = player.actions[frame.name]

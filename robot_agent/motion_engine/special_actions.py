@@ -17,8 +17,12 @@ Angles are in degrees (``jointsDeg``); a frame lists the joints it moves, the ot
 the previous frame's target. Optional ``onFeet`` (default false) marks the frames of a
 stand-up in which the robot already stands on its feet and the frames themselves finish
 the rise: the selector's upright handover (which would interpolate straight to the walk's
-stand) does not cut such a frame short. HipYawPitch is one motor: frames name ``LHipYawPitch`` and
-``RHipYawPitch`` follows it (naming ``RHipYawPitch`` is an error). Validation (a
+stand) does not cut such a frame short. Optional ``balance`` (default false) marks frames
+played with the action's balance feedback (the action's ``balance`` gains,
+:class:`FootBalance`, required then and only then): ``stand_up_back`` balances its squat
+and rise, whose feet otherwise pivot back onto the heels (the robot falls on its back).
+HipYawPitch is one motor: frames name ``LHipYawPitch`` and ``RHipYawPitch`` follows it
+(naming ``RHipYawPitch`` is an error). Validation (a
 :class:`MotionParameterError` naming the file, action, frame and joint): known joint
 names, every angle inside its joint limits, durations in (0, 10] s, stiffness in [0, 1],
 and the actions ``stand``, ``sit``, ``stand_up_front``, ``stand_up_back``, ``goalie_block``
@@ -35,18 +39,64 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from msgspec import Struct
 
+from robot_agent.motion_engine import kinematics as kin
 from robot_agent.motion_engine import nao_model as nao
 from robot_agent.motion_engine.parameters import (
     SPECIAL_ACTIONS_FILE,
     MotionParameterError,
+    convert,
     read_json,
 )
 
 REQUIRED = ("stand", "sit", "stand_up_front", "stand_up_back", "goalie_block")
 _FRAME_KEYS = {"duration", "stiffness", "jointsDeg"}
-_OPTIONAL_FRAME_KEYS = {"onFeet"}
-_ACTION_KEYS = {"hold", "frames", "exit"}
+_OPTIONAL_FRAME_KEYS = {"onFeet", "balance"}
+_ACTION_KEYS = {"hold", "frames", "exit", "balance"}
+_ANKLE_PITCH = (nao.L_LEG + 4, nao.R_LEG + 4)
+_HIP_PITCH = (nao.L_LEG + 2, nao.R_LEG + 2)
+
+
+class FootBalance(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"):
+    """Balance feedback of a stand-up's frames marked ``balance`` (as B-Human's key-frame
+    engine balances): the feet pivoting back onto their heels tip toes-up, so a PD on the
+    toes-up tip of the soles (:func:`feet_tip_rad`) adds ankle pitch (toes down: the
+    centre of pressure moves to the toes) and hip flexion (the torso leans forward), both
+    bringing the CoM back over the feet."""
+
+    ankle_p: float  # rad of ankle pitch per rad of tip
+    ankle_d_s: float  # rad of ankle pitch per rad/s of tip rate
+    hip_p: float  # rad of hip flexion per rad of tip
+    hip_d_s: float  # rad of hip flexion per rad/s of tip rate
+    limit_rad: float  # each correction at most this
+
+    def __post_init__(self) -> None:
+        for name in self.__struct_fields__:
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"`{name}` must be finite")
+        for name in ("ankle_p", "hip_p"):
+            if not 0.0 <= getattr(self, name) <= 5.0:
+                raise ValueError(f"`{name}` must be in [0, 5]")
+        for name in ("ankle_d_s", "hip_d_s"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"`{name}` must be in [0, 1] s")
+        if not 0.0 < self.limit_rad <= 0.5:
+            raise ValueError("`limit_rad` must be in (0, 0.5] rad")
+
+
+def feet_tip_rad(joints: np.ndarray, body_angles: tuple[float, float]) -> float:
+    """How far the soles tip toes-up against the ground (rad, mean of both feet): the
+    torso's orientation from the body angles (roll, tilt) composed with each foot's
+    orientation in the torso frame (leg forward kinematics of ``joints``, 26 angles)."""
+    torso = kin.rpy(body_angles[0], body_angles[1], 0.0)
+    tips = []
+    for side in (nao.LEFT, nao.RIGHT):
+        start = nao.LEG_START[side]
+        foot, _ = kin.leg_forward(side, joints[start:start + 6])
+        sole = torso @ foot
+        tips.append(math.atan2(sole[2, 0], sole[2, 2]))  # about the sole's y axis
+    return float(np.mean(tips))
 
 
 @dataclass(frozen=True)
@@ -55,6 +105,7 @@ class KeyFrame:
     joints: np.ndarray  # 26 target angles (rad); NaN: keep the previous target
     stiffness: float
     on_feet: bool = False  # standing on the feet: the frames finish the rise (module doc)
+    balance: bool = False  # played with the action's balance feedback
 
 
 @dataclass(frozen=True)
@@ -63,6 +114,7 @@ class SpecialAction:
     frames: tuple[KeyFrame, ...]
     hold: bool = False
     exit: tuple[KeyFrame, ...] = ()
+    balance: FootBalance | None = None
 
     @property
     def duration(self) -> float:
@@ -90,9 +142,10 @@ def _frame(data: Any, where: str) -> KeyFrame:
     if not isinstance(stiffness, (int, float)) or isinstance(stiffness, bool) \
             or not 0.0 <= stiffness <= 1.0:
         raise MotionParameterError(f"{where}: `stiffness` must be a number in [0, 1]")
-    on_feet = data.get("onFeet", False)
-    if not isinstance(on_feet, bool):
-        raise MotionParameterError(f"{where}: `onFeet` must be true or false")
+    on_feet, balance = data.get("onFeet", False), data.get("balance", False)
+    for key, value in (("onFeet", on_feet), ("balance", balance)):
+        if not isinstance(value, bool):
+            raise MotionParameterError(f"{where}: `{key}` must be true or false")
     if not isinstance(joints, dict) or not joints:
         raise MotionParameterError(f"{where}: `jointsDeg` must be a non-empty object")
     angles = np.full(nao.NUM_JOINTS, math.nan)
@@ -115,7 +168,7 @@ def _frame(data: Any, where: str) -> KeyFrame:
         angles[index] = min(max(rad, low), high)
     if not math.isnan(angles[nao.L_LEG]):
         angles[nao.R_LEG] = angles[nao.L_LEG]
-    return KeyFrame(float(duration), angles, float(stiffness), on_feet)
+    return KeyFrame(float(duration), angles, float(stiffness), on_feet, balance)
 
 
 def parse_special_actions(data: Any, source: str) -> dict[str, SpecialAction]:
@@ -141,7 +194,13 @@ def parse_special_actions(data: Any, source: str) -> dict[str, SpecialAction]:
             lists[key] = tuple(_frame(f, f"{where}, {key} {i}") for i, f in enumerate(frames))
         if lists["exit"] and not hold:
             raise MotionParameterError(f"{where}: `exit` frames need `hold`: true")
-        actions[name] = SpecialAction(name, lists["frames"], hold, lists["exit"])
+        balance = (convert(FootBalance, body["balance"], f"{where}: `balance`")
+                   if "balance" in body else None)
+        balanced = any(f.balance for f in lists["frames"] + lists["exit"])
+        if balanced != (balance is not None):
+            raise MotionParameterError(f"{where}: frames marked `balance` need the action's "
+                                       f"`balance` gains, and the gains need such frames")
+        actions[name] = SpecialAction(name, lists["frames"], hold, lists["exit"], balance)
     missing = [name for name in REQUIRED if name not in actions]
     if missing:
         raise MotionParameterError(f"{source}: missing special action `{missing[0]}`")
@@ -175,6 +234,8 @@ class SpecialActionPlayer:
         self._from = np.zeros(nao.NUM_JOINTS)
         self._target = np.zeros(nao.NUM_JOINTS)
         self._stiffness = 0.0
+        self._last_out = np.zeros(nao.NUM_JOINTS)
+        self._last_tip: float | None = None
         self.exiting = False
 
     def start(self, name: str, current: np.ndarray) -> None:
@@ -201,6 +262,8 @@ class SpecialActionPlayer:
         self._from = np.array(current, dtype=float)
         self._target = self._resolve(frames[0], self._from)
         self._stiffness = frames[0].stiffness
+        self._last_out = self._from.copy()
+        self._last_tip = None
 
     @staticmethod
     def _resolve(frame: KeyFrame, previous: np.ndarray) -> np.ndarray:
@@ -217,27 +280,52 @@ class SpecialActionPlayer:
             return False
         return self._frames[min(self._index, len(self._frames) - 1)].on_feet
 
-    def tick(self) -> SpecialFrame:
+    def tick(self, body_angles: tuple[float, float] | None = None,
+             joint_angles: np.ndarray | None = None) -> SpecialFrame:
+        """``body_angles`` (roll, tilt, rad) and ``joint_angles`` (26 measured angles; else
+        the last targets): what the balance feedback of frames marked ``balance`` reads."""
         if self.name is None:
             raise RuntimeError("no special action started")
+        frame = self._frames[min(self._index, len(self._frames) - 1)]
         if self.done:
-            return self._out(self._target, True)
-        frame = self._frames[self._index]
-        ticks = max(1, round(frame.duration / self.dt))
-        self._tick += 1
-        u = min(1.0, self._tick / ticks)
-        joints = self._from + (self._target - self._from) * u
-        if self._tick >= ticks:
-            self._index += 1
-            self._tick = 0
-            if self._index < len(self._frames):
-                self._from = self._target
-                self._target = self._resolve(self._frames[self._index], self._from)
-                self._stiffness = self._frames[self._index].stiffness
+            joints = self._target
+        else:
+            ticks = max(1, round(frame.duration / self.dt))
+            self._tick += 1
+            u = min(1.0, self._tick / ticks)
+            joints = self._from + (self._target - self._from) * u
+            if self._tick >= ticks:
+                self._index += 1
+                self._tick = 0
+                if self._index < len(self._frames):
+                    self._from = self._target
+                    self._target = self._resolve(self._frames[self._index], self._from)
+                    self._stiffness = self._frames[self._index].stiffness
+        if frame.balance:
+            joints = self._balanced(joints, body_angles, joint_angles)
         return self._out(joints, self.done)
+
+    def _balanced(self, joints: np.ndarray, body_angles: tuple[float, float] | None,
+                  measured: np.ndarray | None) -> np.ndarray:
+        """``joints`` with the :class:`FootBalance` PD's ankle and hip pitch added."""
+        gains = self.actions[self.name or ""].balance
+        if gains is None or body_angles is None:
+            self._last_tip = None
+            return joints
+        tip = feet_tip_rad(measured if measured is not None else self._last_out, body_angles)
+        rate = 0.0 if self._last_tip is None else (tip - self._last_tip) / self.dt
+        self._last_tip = tip
+        limit = gains.limit_rad
+        ankle = min(max(gains.ankle_p * tip + gains.ankle_d_s * rate, -limit), limit)
+        hip = min(max(gains.hip_p * tip + gains.hip_d_s * rate, -limit), limit)
+        out = np.array(joints, dtype=float)
+        out[list(_ANKLE_PITCH)] += ankle  # toes down
+        out[list(_HIP_PITCH)] -= hip  # hip flexion: the torso leans forward
+        return out
 
     def _out(self, joints: np.ndarray, done: bool) -> SpecialFrame:
         out = np.clip(joints, nao.JOINT_MIN, nao.JOINT_MAX)
         out[nao.R_LEG] = out[nao.L_LEG]
-        return SpecialFrame(out, np.full(nao.NUM_JOINTS, self._stiffness), self.name or "",
+        self._last_out = out
+        return SpecialFrame(out.copy(), np.full(nao.NUM_JOINTS, self._stiffness), self.name or "",
                             done, self.exiting)

@@ -5,9 +5,9 @@ Slow ones: ``pytest -m slow tests/unit/test_motion_kick_standup_dynamic.py``. Th
 kick tests run on the world's default servos (the DC motors) and assert the issue's 3 m for
 front kicks (measured 3.5..4.0 m for these balls; 20 seeded kicks: see ``kick_standup_bench``).
 A robot the referee puts back on its feet stays up and plays no stand-up. The stand-up
-from the back gets the robot on its feet (``measure_standup``: 10 of 10 for seed 0, 8 of 10
-for seed 1); the one from the front rolls it onto its back, and the one from the back then
-stands it up (9 of 10 for seeds 0 and 1).
+from the back gets the robot on its feet (``measure_standup``: 10, 9, 10, 10 of 10 for
+seeds 0 to 3, with the balance feedback on its rise); the one from the front rolls it onto
+its back, and the one from the back then stands it up (10 and 9 of 10 for seeds 0 and 1).
 """
 
 from __future__ import annotations
@@ -146,9 +146,7 @@ def test_the_stand_up_from_the_back_sits_the_robot_up():
 @pytest.mark.slow
 @pytest.mark.parametrize("yaw, offset_mm", [
     (1.2, (30.0, -40.0)), (-2.6, (-20.0, 10.0)),
-    pytest.param(0.3, (0.0, 0.0), marks=pytest.mark.xfail(
-        strict=True, reason="the rise tips backwards (the body pivots back on its heels as the "
-        "legs straighten); the retries are not up within the 12 s limit"))])
+    (0.3, (0.0, 0.0))])
 def test_the_stand_up_from_the_back_gets_the_robot_on_its_feet(yaw, offset_mm):
     assert bench.standup_trial(False, yaw, offset_mm)
 
@@ -157,8 +155,7 @@ def test_the_stand_up_from_the_back_gets_the_robot_on_its_feet(yaw, offset_mm):
 def test_the_stand_up_from_the_back_squats_on_flat_feet_before_it_rises():
     trace = bench.standup_trace(False, 0.3, 6.5)
     squatting = (trace["tilt_rad"] < 0.3) & (trace["height_m"] > 0.14) & (trace["height_m"] < 0.22)
-    assert squatting.sum() >= 50  # 0.5 s in the straddled squat on its feet (the rise from
-    # it tips back at this yaw: see the xfail above)
+    assert squatting.sum() >= 50  # 0.5 s in the straddled squat on its feet
 
 
 @pytest.mark.slow

@@ -272,6 +272,30 @@ def test_a_stand_up_that_ends_lying_starts_the_one_for_the_side_it_lies_on(selec
     assert all(f.motion == SPECIAL for f in frames)
 
 
+def test_the_stand_up_balance_reads_the_selectors_body_angles():
+    # two robots play the stand-up from the back; one's IMU keeps showing it lying on its
+    # back (a tip far beyond the limit), the other's shows nothing after the start
+    players = [SpecialActionPlayer(), SpecialActionPlayer()]
+    selectors = [MotionSelector(special=p) for p in players]
+    on_back = WalkSensors(body_angles=(0.0, -1.4))
+    for s in selectors:
+        _fall(s)
+        _run(s, WALK_CMD, 60, sensors=on_back)
+        assert s.special.name == "stand_up_back"
+    action = players[0].actions["stand_up_back"]
+    ankles = [nao.JOINT_INDEX["LAnklePitch"], nao.JOINT_INDEX["RAnklePitch"]]
+    balanced = []
+    while selectors[1].state == SPECIAL:  # to the end (the other one, lying, starts again)
+        index = players[0]._index
+        a = selectors[0].tick(WALK_CMD, sensors=on_back)
+        b = selectors[1].tick(WALK_CMD, sensors=WalkSensors())
+        assert a.motion == SPECIAL and b.motion == SPECIAL
+        balanced.append(action.frames[index].balance)
+        expected = action.balance.limit_rad if balanced[-1] else 0.0
+        assert a.joints[ankles] - b.joints[ankles] == pytest.approx([expected] * 2, abs=1e-9)
+    assert any(balanced) and not all(balanced)
+
+
 def test_upright_handover_parameters_are_checked():
     from robot_agent.motion_engine.motion_selector import UprightHandover
     with pytest.raises(ValueError, match="upright_rad"):

@@ -13,6 +13,7 @@ from robot_agent.motion_engine import parameters as mp
 from robot_agent.motion_engine.special_actions import (
     REQUIRED,
     SpecialActionPlayer,
+    feet_tip_rad,
     load_special_actions,
     parse_special_actions,
 )
@@ -155,3 +156,105 @@ def test_the_stand_action_ends_in_the_walks_standing_posture():
     walk = WalkingEngine().stand_joints()
     legs = list(range(nao.L_LEG, nao.L_LEG + 6)) + list(range(nao.R_LEG, nao.R_LEG + 6))
     assert np.degrees(stand[legs]) == pytest.approx(np.degrees(walk[legs]), abs=0.6)
+
+
+STAND_LEGS = np.radians([0.0, 0.0, -19.0, 39.5, -20.5, 0.0])  # the feet flat under the torso
+
+
+def _stand_joints(ankle_pitch_rad=0.0):
+    joints = np.clip(np.zeros(nao.NUM_JOINTS), nao.JOINT_MIN, nao.JOINT_MAX)
+    for start in nao.LEG_START:
+        joints[start:start + 6] = STAND_LEGS
+        joints[start + 4] += ankle_pitch_rad
+    return joints
+
+
+@pytest.mark.parametrize("body_tilt, ankle, tip", [
+    (0.0, 0.0, 0.0),
+    (-0.1, 0.0, 0.1),  # the robot pivots back on its heels: toes up
+    (0.05, 0.0, -0.05),
+    (0.0, 0.1, -0.1),  # ankle pitch > 0 puts the toes down
+    (-0.1, 0.1, 0.0),
+])
+def test_the_feet_tip_is_the_soles_pitch_against_the_ground(body_tilt, ankle, tip):
+    assert feet_tip_rad(_stand_joints(ankle), (0.0, body_tilt)) == pytest.approx(tip, abs=1e-6)
+    # a roll of the torso alone does not tip the soles' toes up
+    assert feet_tip_rad(_stand_joints(ankle), (0.2, body_tilt)) == pytest.approx(tip, abs=0.02)
+
+
+def _balanced_actions(gains):
+    data = {name: {"frames": [{"duration": 1.0, "stiffness": 1.0,
+                               "jointsDeg": {"HeadYaw": 0.0}}]} for name in REQUIRED}
+    stand = {side + name: value for side in "LR" for name, value in
+             (("HipPitch", -19.0), ("KneePitch", 39.5), ("AnklePitch", -20.5))}
+    data["rise"] = {"balance": gains, "frames": [
+        {"duration": 0.1, "stiffness": 1.0, "jointsDeg": stand},
+        {"duration": 1.0, "stiffness": 1.0, "onFeet": True, "balance": True,
+         "jointsDeg": stand}]}
+    return parse_special_actions(data, "test")
+
+
+GAINS = {"ankleP": 1.0, "ankleDS": 0.1, "hipP": 0.5, "hipDS": 0.0, "limitRad": 0.3}
+ANKLES = [nao.JOINT_INDEX["LAnklePitch"], nao.JOINT_INDEX["RAnklePitch"]]
+HIPS = [nao.JOINT_INDEX["LHipPitch"], nao.JOINT_INDEX["RHipPitch"]]
+
+
+def test_balanced_frames_push_the_toes_down_and_lean_forward_when_the_feet_tip_back():
+    player = SpecialActionPlayer(_balanced_actions(GAINS))
+    player.start("rise", _stand_joints())
+    leaning_back = (0.0, -0.1)
+    stand = _stand_joints()
+    for _ in range(10):  # not balanced: the targets alone
+        frame = player.tick(leaning_back, stand)
+        assert frame.joints == pytest.approx(stand)
+    frame = player.tick(leaning_back, stand)  # balanced, the tip steady (no rate yet)
+    assert frame.joints[ANKLES] == pytest.approx(stand[ANKLES] + 0.1)
+    assert frame.joints[HIPS] == pytest.approx(stand[HIPS] - 0.05)
+    frame = player.tick((0.0, -0.11), stand)  # tipping back at 1 rad/s: the D term
+    assert frame.joints[ANKLES] == pytest.approx(stand[ANKLES] + 0.11 + 0.1)
+    assert frame.joints[HIPS] == pytest.approx(stand[HIPS] - 0.055)
+    frame = player.tick((0.0, -0.6), stand)  # clipped
+    assert frame.joints[ANKLES] == pytest.approx(stand[ANKLES] + 0.3)
+    assert frame.joints[HIPS] == pytest.approx(stand[HIPS] - 0.3)
+    frame = player.tick((0.0, 0.0), stand)  # back on flat feet: the rate pulls the toes up
+    assert frame.joints[ANKLES] == pytest.approx(stand[ANKLES] - 0.3)
+    frame = player.tick((0.0, 0.0), stand)
+    assert frame.joints == pytest.approx(stand)
+
+
+def test_balanced_frames_without_body_angles_play_the_targets():
+    player = SpecialActionPlayer(_balanced_actions(GAINS))
+    player.start("rise", _stand_joints())
+    frames = [player.tick() for _ in range(40)]
+    assert frames[-1].joints == pytest.approx(_stand_joints())
+
+
+def test_the_balance_reads_the_last_targets_without_measured_joints():
+    player = SpecialActionPlayer(_balanced_actions(GAINS))
+    player.start("rise", _stand_joints())
+    for _ in range(10):
+        player.tick((0.0, -0.1))
+    first = player.tick((0.0, -0.1)).joints  # the targets were flat: a tip of 0.1
+    assert first[ANKLES] == pytest.approx(_stand_joints()[ANKLES] + 0.1)
+    # the corrected targets put the toes down: the same torso now tips them less
+    second = player.tick((0.0, -0.1)).joints
+    assert np.all(second[ANKLES] < first[ANKLES])
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["stand_up_back"]["frames"][-1].update(balance="yes"),
+     "`balance` must be true or false"),
+    (lambda d: d["stand_up_back"].pop("balance"), "frames marked `balance` need"),
+    (lambda d: d["stand"].update(balance=d["stand_up_back"]["balance"]),
+     "the gains need such frames"),
+    (lambda d: d["stand_up_back"]["balance"].update(ankleP=-1.0), "`ankle_p` must be in [0, 5]"),
+    (lambda d: d["stand_up_back"]["balance"].update(hipDS=2.0), "`hip_d_s` must be in [0, 1] s"),
+    (lambda d: d["stand_up_back"]["balance"].update(limitRad=0.0), "`limit_rad`"),
+    (lambda d: d["stand_up_back"]["balance"].update(gain=1.0), "gain"),
+])
+def test_the_balance_gains_are_strict(tmp_path, change, message):
+    path = _write(tmp_path, change)
+    with pytest.raises(mp.MotionParameterError) as error:
+        load_special_actions(path)
+    assert "stand_up_back" in str(error.value) or "stand" in str(error.value)
+    assert message in str(error.value)
