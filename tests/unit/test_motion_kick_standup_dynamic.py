@@ -7,7 +7,7 @@ front kicks (measured 3.5..4.0 m for these balls; 20 seeded kicks: see ``kick_st
 A robot the referee puts back on its feet stays up and plays no stand-up. The stand-up
 from the back gets the robot on its feet (``measure_standup``: 10, 9, 10, 10 of 10 for
 seeds 0 to 3, with the balance feedback on its rise); the one from the front rolls it onto
-its back, and the one from the back then stands it up (10 and 9 of 10 for seeds 0 and 1).
+its back, and the one from the back then stands it up (10, 9, 10, 10 of 10 for seeds 0 to 3).
 """
 
 from __future__ import annotations
