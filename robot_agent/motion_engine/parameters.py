@@ -123,6 +123,11 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
     # from the plan by which the landing feet move (sensor feedback; 0: off)
     step_adaptation_forward_gain: float  # the same forward
     step_adaptation_deadband: float  # m, capture point deviations up to this are walking noise
+    rephase_hold_ticks: int  # most ticks a single support waits for the body to rock back
+    # from outwards over its support foot (sensor feedback; 0: off)
+    rephase_swing_tick: int  # the swing tick (1 = first of the single support) that waits
+    rephase_deviation: float  # m, outwards capture point deviation beyond the deadband
+    # from which it waits
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -183,6 +188,10 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
                "in [0, 2]")
         _check(0.0 <= self.step_adaptation_deadband <= 0.1, "stepAdaptationDeadband",
                "in [0, 0.1] m")
+        _check(0 <= self.rephase_hold_ticks <= 50, "rephaseHoldTicks", "in [0, 50] frames")
+        _check(1 <= self.rephase_swing_tick < self.single_support_ticks(0.01),
+               "rephaseSwingTick", "in [1, single support ticks of 10 ms)")
+        _check(0.0 <= self.rephase_deviation <= 0.1, "rephaseDeviation", "in [0, 0.1] m")
         for key in ("polygon_left", "polygon_right"):
             _check(all(abs(v) <= 0.03 for v in getattr(self, key)), _camel(key),
                    "within 0.03 m")

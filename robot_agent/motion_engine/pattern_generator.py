@@ -340,6 +340,15 @@ class PatternGenerator:
                         after.swing_end[1] - before.swing_end[1])
         return (0.0, 0.0)
 
+    def hold(self) -> None:
+        """Re-phasing (the engine's sensor feedback): the executing sample is executed
+        again on the next tick, so the whole queue (reference ZMP rows, feet, planning
+        front) waits one tick: the executing step lasts a tick longer and every queued
+        one comes a tick later."""
+        if self._current is not None:
+            self._queue.appendleft(self._current)
+            self._head = self._current_row
+
     # ----------------------------------------------------------------------- queue
     def _push(self, sample: PlanSample) -> None:
         row = self._head + len(self._queue)

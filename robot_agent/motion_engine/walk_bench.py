@@ -29,8 +29,8 @@ measures the torso's motion in the field frame. Figures (:func:`measure_walking`
 Speeds, stop and start use the default parameters (walking.json: no ZMP/CoM sensor
 feedback, no GyroTilt, heading control on). The ZMP and push comparisons use
 :data:`FEEDBACK` on top of them ("with feedback": ZMP/CoM observer, roll damping, sideways
-step adaptation) against ``sensorControlRatio``, the GyroTilt and step adaptation gains at 0
-("without").
+step adaptation, re-phasing) against ``sensorControlRatio``, the GyroTilt and step
+adaptation gains and ``rephaseHoldTicks`` at 0 ("without").
 
 Run: ``nice .venv/bin/python -m robot_agent.motion_engine.walk_bench [--quick]`` (prints
 JSON to stdout, progress to stderr).
@@ -70,7 +70,8 @@ PUSH_PHASES = 8  # pushes per impulse, spread over a gait cycle
 PUSH_SURVIVE_S = 3.0
 FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
                                 "rollControllerParams": [0.0, 0.0, 0.0],
-                                "stepAdaptationGain": 0.0, "stepAdaptationForwardGain": 0.0}
+                                "stepAdaptationGain": 0.0, "stepAdaptationForwardGain": 0.0,
+                                "rephaseHoldTicks": 0}
 # The best feedback found with the substep-averaged FSRs (and the rated torques, before
 # the DC motors): ZMP ratios up to 0.15 walk, 0.2 falls within 9 s; roll damping 0.05 on
 # top tracks the ZMP best (walk_bench figures). Sideways step adaptation (DC motors, 0.2 m/s,
@@ -87,8 +88,19 @@ FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams
 # instead of 3 (the robot already rolls over the support foot's edge, the landing foot
 # misses the floor); waiting at the start of a single support until its foot carries the
 # weight: none of 8 pushes of 1.25 N*s survive (roll damping 0.05; 3 without the wait).
+# Re-phasing (rephaseHoldTicks 8 at swing tick 16, 0.02 m beyond the deadband): a single
+# support waits while the capture point leans out over its support foot; survivors of 8
+# at 1.25 / 1.5 / 1.75 / 2.0 / 2.25 N*s: 7 / 6 / 6 / 4 / 2 (before: 7 / 4 / 5 / 3 up to
+# 2.0), threshold 2.25 N*s. Waiting at swing tick 12 or 14: 2.0 keeps 4, 1.5 saves one
+# fewer (1.75 too at 12); waiting whichever way the body leans: 3 or fewer of 8 at 2.0.
+# Tried and left out: making the planned swing foot the support (the rest of the queue
+# re-planned from the feet) when it still carries 70..90 % of the weight at swing tick
+# 3..12 (2 of 16 pushes of 1.5 and 2.0 N*s survive: pushed out over the loaded foot, the
+# plan keeps it as the support while the body falls past it), also only with the capture
+# point inside that foot (3 of 16); holding the start of a single support while its swing
+# foot is loaded (none of 16).
 FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.02, 0.0, 0.0],
-                            "stepAdaptationGain": 0.5}
+                            "stepAdaptationGain": 0.5, "rephaseHoldTicks": 8}
 
 
 def _log(message: str) -> None:

@@ -28,7 +28,9 @@ Pipeline of a tick (report 2.1, figure 2.1):
    the planned turn, integrated, corrects the turn of the steps planned from now on;
 8. step adaptation (``stepAdaptationGain``, ``stepAdaptationForwardGain``, off by
    default): the capture point's deviation, from the body lean and its rate, moves this
-   step's landing and the later ones (right after 2, before the controller).
+   step's landing and the later ones (right after 2, before the controller); re-phasing
+   (``rephaseHoldTicks``, off by default): while that deviation points outwards over the
+   support foot, the single support waits for the body to rock back (the plan holds).
 
 Units: SI inside (m, rad, s); robot frame x forward, y left.
 """
@@ -244,6 +246,7 @@ class WalkingEngine:
         self._adapted_phase = STAND
         self._adapted_field = (0.0, 0.0)
         self._lean_mean_robot = (0.0, 0.0)
+        self._held_ticks = 0  # ticks the executing single support waited (re-phasing)
 
     def _stand_posture(self) -> np.ndarray:
         """Joint angles standing on the rest feet with the CoM at zh (fixed point of the
@@ -390,7 +393,10 @@ class WalkingEngine:
         if sample.phase != SINGLE and self._adapted_phase == SINGLE:
             self._adapted_field = (0.0, 0.0)  # the foot landed: the next landing adapts anew
         self._adapted_phase = sample.phase
+        if sample.phase != SINGLE:
+            self._held_ticks = 0
         if (p.step_adaptation_gain == p.step_adaptation_forward_gain == 0.0
+                and p.rephase_hold_ticks == 0
                 or sample.phase == STAND
                 or sensors.body_angles is None or sensors.gyro is None):
             return sample
@@ -405,6 +411,7 @@ class WalkingEngine:
             rate = self.dt / LEAN_MEAN_S  # the walk's own lean, learnt while undisturbed
             self._lean_mean_robot = (mean[0] + rate * deviation_robot[0],
                                      mean[1] + rate * deviation_robot[1])
+        self._rephase(sample, deviation_robot[1])
         if sample.phase == SINGLE and sample.swing_tick > ADAPT_UNTIL * self.pattern.ss_ticks:
             return sample
         wanted_robot = [gain * math.copysign(max(0.0, abs(d) - band), d) for gain, d in
@@ -426,6 +433,26 @@ class WalkingEngine:
         self.pattern.shift_landings(increment)
         self._adapted_field = wanted_field
         return self.pattern.current
+
+    def _rephase(self, sample: PlanSample, deviation_y_robot: float) -> None:
+        """Re-phasing (sensor feedback, ``rephaseHoldTicks``): a body pushed outwards over
+        its support foot rocks back later than the plan changes support; a plan that
+        goes on lands the swing foot and lifts the foot the robot still stands on, and the
+        side-to-side rocking and the plan drift half a step apart. So while the capture
+        point's sideways deviation (``deviation_y_robot``, m, from :meth:`_adapt_step`)
+        points outwards over the support foot by more than ``rephaseDeviation`` beyond
+        the deadband, the single support waits at swing tick ``rephaseSwingTick`` (the
+        swing foot hovers, every queued step comes later), at most ``rephaseHoldTicks``
+        ticks per single support."""
+        p = self.params
+        if (p.rephase_hold_ticks == 0 or sample.phase != SINGLE
+                or sample.swing_tick != p.rephase_swing_tick
+                or self._held_ticks >= p.rephase_hold_ticks):
+            return
+        outwards = deviation_y_robot if sample.support == nao.LEFT else -deviation_y_robot
+        if outwards > p.step_adaptation_deadband + p.rephase_deviation:
+            self._held_ticks += 1
+            self.pattern.hold()
 
     def _feet(self, sample: PlanSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Left and right soles (x, y, z, yaw, toes-up pitch) for this tick."""

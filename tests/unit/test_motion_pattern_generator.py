@@ -231,3 +231,18 @@ def test_shift_landings_moves_the_planned_steps_and_their_zmp_within_the_limits(
         assert (y >= w - 1e-9) if support == nao.RIGHT else (y <= -w + 1e-9)
     assert any(poses.relative(foot, end)[1] > w + 0.04
                for support, foot, end in _steps(after) if support == nao.RIGHT)
+
+
+def test_hold_repeats_the_executing_sample_and_delays_the_whole_queue_a_tick():
+    g, _ = _walk(WalkRequest("speed", (0.2, 0.0, 0.0)), 150)
+    while not (g.current.phase == SINGLE and g.current.swing_tick == 5):
+        g.tick()
+    held = g.current
+    before = [held, *g.queued()]
+    rows = g.preview_zmp().copy()
+    g.hold()
+    assert g.tick() == held  # the same tick of the same single support again
+    assert [g.current, *g.queued()][:len(before)] == before
+    assert np.allclose(g.preview_zmp(), rows)  # the reference ZMP waits with it
+    assert g.tick().swing_tick == 6  # then the plan goes on
+    assert np.allclose(g.preview_zmp()[:-1], rows[1:])

@@ -422,6 +422,8 @@ def test_the_walking_file_has_every_parameter_of_the_report():
     ({"offsetRight": [0.01, 0, 0, 0, 0, 0]}, "`offsetRight`"),
     ({"fallDownAngle": "steep"}, "fallDownAngle"),
     ({"stepDuration": -1.0}, "`stepDuration` must be"),
+    ({"rephaseHoldTicks": -1}, "`rephaseHoldTicks` must be in [0, 50]"),
+    ({"rephaseSwingTick": 30}, "`rephaseSwingTick` must be in [1, single support ticks"),
 ])
 def test_walking_file_is_strict_and_errors_name_file_and_key(tmp_path, change, message):
     data = json.loads(mp.WALKING_FILE.read_text())
@@ -481,3 +483,34 @@ def test_step_adaptation_moves_the_landings_towards_a_measured_lean(gain):
         assert max(map(abs, left_shift)) < 1e-9
     else:
         assert max(left_shift) > 0.03  # the left foot lands further left
+
+
+def _single_support_ticks(engine: WalkingEngine, sensors_at, seconds: float):
+    """Ticks of each single support (step number -> (support, ticks)) walked at 0.2 m/s."""
+    engine.request_speed(0.2, 0.0, 0.0)
+    ticks: dict[int, list] = {}
+    for i in range(round(seconds / DT)):
+        frame = engine.tick(sensors_at(i))
+        if frame.phase == SINGLE:
+            ticks.setdefault(frame.step, [frame.support, 0])[1] += 1
+    return ticks
+
+
+@pytest.mark.parametrize("hold_ticks", [0, 6])
+def test_rephasing_waits_while_the_body_leans_out_over_the_support_foot(hold_ticks):
+    upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
+    leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
+    changes = {"rephase_hold_ticks": hold_ticks, "rephase_swing_tick": 10,
+               "rephase_deviation": 0.01, "step_adaptation_deadband": 0.02}
+    calm = _single_support_ticks(_engine(**changes), lambda i: upright, 3.0)
+    pushed = _single_support_ticks(_engine(**changes),
+                                   lambda i: leaning if i >= 150 else upright, 3.0)
+    ss = PARAMS.single_support_ticks(DT)
+    assert {ticks for _, ticks in list(calm.values())[1:-1]} == {ss}
+    late = [(support, ticks) for step, (support, ticks) in pushed.items()
+            if calm[step][1] == ss and step > max(pushed) - 6 and step < max(pushed)]
+    assert {support for support, _ in late} == {nao.LEFT, nao.RIGHT}
+    for support, ticks in late:
+        # Leaning left is outwards over the left foot only: the right foot hovers there.
+        waited = hold_ticks if support == nao.LEFT else 0
+        assert ticks == ss + waited
