@@ -123,6 +123,9 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
     # from the plan by which the landing feet move (sensor feedback; 0: off)
     step_adaptation_forward_gain: float  # the same forward
     step_adaptation_deadband: float  # m, capture point deviations up to this are walking noise
+    ankle_strategy_gain: float  # share of the capture point's sideways deviation beyond the
+    # deadband by which the reference ZMP of the single support moves towards it, within
+    # the support foot (sensor feedback; 0: off)
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -183,6 +186,7 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
                "in [0, 2]")
         _check(0.0 <= self.step_adaptation_deadband <= 0.1, "stepAdaptationDeadband",
                "in [0, 0.1] m")
+        _check(0.0 <= self.ankle_strategy_gain <= 2.0, "ankleStrategyGain", "in [0, 2]")
         for key in ("polygon_left", "polygon_right"):
             _check(all(abs(v) <= 0.03 for v in getattr(self, key)), _camel(key),
                    "within 0.03 m")

@@ -29,8 +29,8 @@ measures the torso's motion in the field frame. Figures (:func:`measure_walking`
 Speeds, stop and start use the default parameters (walking.json: no ZMP/CoM sensor
 feedback, no GyroTilt, heading control on). The ZMP and push comparisons use
 :data:`FEEDBACK` on top of them ("with feedback": ZMP/CoM observer, roll damping, sideways
-step adaptation) against ``sensorControlRatio``, the GyroTilt and step adaptation gains at 0
-("without").
+step adaptation, ankle strategy) against ``sensorControlRatio``, the GyroTilt, step
+adaptation and ankle strategy gains at 0 ("without").
 
 Run: ``nice .venv/bin/python -m robot_agent.motion_engine.walk_bench [--quick]`` (prints
 JSON to stdout, progress to stderr).
@@ -70,7 +70,8 @@ PUSH_PHASES = 8  # pushes per impulse, spread over a gait cycle
 PUSH_SURVIVE_S = 3.0
 FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
                                 "rollControllerParams": [0.0, 0.0, 0.0],
-                                "stepAdaptationGain": 0.0, "stepAdaptationForwardGain": 0.0}
+                                "stepAdaptationGain": 0.0, "stepAdaptationForwardGain": 0.0,
+                                "ankleStrategyGain": 0.0}
 # The best feedback found with the substep-averaged FSRs (and the rated torques, before
 # the DC motors): ZMP ratios up to 0.15 walk, 0.2 falls within 9 s; roll damping 0.05 on
 # top tracks the ZMP best (walk_bench figures). Sideways step adaptation (DC motors, 0.2 m/s,
@@ -87,8 +88,17 @@ FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams
 # instead of 3 (the robot already rolls over the support foot's edge, the landing foot
 # misses the floor); waiting at the start of a single support until its foot carries the
 # weight: none of 8 pushes of 1.25 N*s survive (roll damping 0.05; 3 without the wait).
+# Ankle strategy (the reference ZMP of the single support moved towards the capture point's
+# deviation, within the foot): survivors of 8 at 1.25 / 1.5 / 1.75 / 2.0 / 2.25 N*s were
+# 7 / 4 / 5 / 3 / 2 without it; with gain 2.0 8 / 7 / 5 / 3 / 2, with gain 2.0 and step
+# adaptation 0.75 8 / 7 / 5 / 4 / 3 (threshold 2.25 N*s; 1.0: 8 / 5 / 5 / 2 / 1). The
+# pushes in the first 0.19 s of a left single support still fall from 1.75 N*s: the
+# body rolls over the support foot's outer edge, the swing foot does not reach the floor
+# at its landing, and the loaded foot is lifted (it then falls forwards). Tried and left
+# out: a torso roll pulse (both hip rolls, out and back over 0.2-0.3 s, up to 0.2 rad)
+# towards the push or against it: 0-2 of 8 pushes of 2.0 N*s survive instead of 3.
 FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.02, 0.0, 0.0],
-                            "stepAdaptationGain": 0.5}
+                            "stepAdaptationGain": 0.75, "ankleStrategyGain": 2.0}
 
 
 def _log(message: str) -> None:

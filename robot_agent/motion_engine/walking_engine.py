@@ -28,7 +28,10 @@ Pipeline of a tick (report 2.1, figure 2.1):
    the planned turn, integrated, corrects the turn of the steps planned from now on;
 8. step adaptation (``stepAdaptationGain``, ``stepAdaptationForwardGain``, off by
    default): the capture point's deviation, from the body lean and its rate, moves this
-   step's landing and the later ones (right after 2, before the controller).
+   step's landing and the later ones (right after 2, before the controller); the ankle
+   strategy (``ankleStrategyGain``, off by default) moves the reference ZMP of the rest
+   of the single support towards the same deviation, within the support foot, in the
+   preview the controller of 3 sees.
 
 Units: SI inside (m, rad, s); robot frame x forward, y left.
 """
@@ -44,6 +47,7 @@ import numpy as np
 from robot_agent.motion_engine import kinematics as kin
 from robot_agent.motion_engine import nao_model as nao
 from robot_agent.motion_engine import poses
+from robot_agent.motion_engine import zmp_reference as zref
 from robot_agent.motion_engine.parameters import (
     WALKING_FILE,
     WalkingParams,
@@ -244,6 +248,7 @@ class WalkingEngine:
         self._adapted_phase = STAND
         self._adapted_field = (0.0, 0.0)
         self._lean_mean_robot = (0.0, 0.0)
+        self._deviation_robot = (0.0, 0.0)  # capture point beyond the deadband, robot frame
 
     def _stand_posture(self) -> np.ndarray:
         """Joint angles standing on the rest feet with the CoM at zh (fixed point of the
@@ -316,7 +321,7 @@ class WalkingEngine:
                                                                            self._fade - fade_step)
         ratio = p.sensor_control_ratio * self._fade
         measurement = self._measure(sample, sensors) if ratio > 0.0 else None
-        state = self.controller.step(self.pattern.preview_zmp(), measurement, ratio,
+        state = self.controller.step(self._ankle_strategy(sample), measurement, ratio,
                                      p.sensor_delay, p.hal_sensor_delay)
         com = (float(state[0, 0]), float(state[0, 1]))
 
@@ -390,7 +395,9 @@ class WalkingEngine:
         if sample.phase != SINGLE and self._adapted_phase == SINGLE:
             self._adapted_field = (0.0, 0.0)  # the foot landed: the next landing adapts anew
         self._adapted_phase = sample.phase
-        if (p.step_adaptation_gain == p.step_adaptation_forward_gain == 0.0
+        self._deviation_robot = (0.0, 0.0)
+        if (p.step_adaptation_gain == p.step_adaptation_forward_gain == p.ankle_strategy_gain
+                == 0.0
                 or sample.phase == STAND
                 or sensors.body_angles is None or sensors.gyro is None):
             return sample
@@ -405,11 +412,17 @@ class WalkingEngine:
             rate = self.dt / LEAN_MEAN_S  # the walk's own lean, learnt while undisturbed
             self._lean_mean_robot = (mean[0] + rate * deviation_robot[0],
                                      mean[1] + rate * deviation_robot[1])
+        self._deviation_robot = (math.copysign(max(0.0, abs(deviation_robot[0]) - band),
+                                               deviation_robot[0]),
+                                 math.copysign(max(0.0, abs(deviation_robot[1]) - band),
+                                               deviation_robot[1]))
+        if p.step_adaptation_gain == p.step_adaptation_forward_gain == 0.0:
+            return sample
         if sample.phase == SINGLE and sample.swing_tick > ADAPT_UNTIL * self.pattern.ss_ticks:
             return sample
-        wanted_robot = [gain * math.copysign(max(0.0, abs(d) - band), d) for gain, d in
+        wanted_robot = [gain * d for gain, d in
                         zip((p.step_adaptation_forward_gain, p.step_adaptation_gain),
-                            deviation_robot)]
+                            self._deviation_robot)]
         c, s = math.cos(self._pose[2]), math.sin(self._pose[2])
         applied = self._adapted_field
         applied_robot = (c * applied[0] + s * applied[1], -s * applied[0] + c * applied[1])
@@ -426,6 +439,29 @@ class WalkingEngine:
         self.pattern.shift_landings(increment)
         self._adapted_field = wanted_field
         return self.pattern.current
+
+    def _ankle_strategy(self, sample: PlanSample) -> np.ndarray:
+        """The preview's reference ZMP, with the ankle strategy (``ankleStrategyGain``,
+        sensor feedback): in single support the rows of the rest of this single support
+        move sideways towards the capture point's deviation (times the gain), kept inside
+        the support foot less ``zmpFootMargin``. The preview controller then itself plans
+        the CoM to be pushed back by the foot's edge (the plan's ZMP, not its CoM state,
+        moves)."""
+        preview = self.pattern.preview_zmp()
+        p = self.params
+        shift = p.ankle_strategy_gain * self._deviation_robot[1]
+        if shift == 0.0 or sample.phase != SINGLE:
+            return preview
+        foot = sample.left if sample.support == nao.LEFT else sample.right
+        x0, x1, y0, y1 = zref.foot_box(sample.support, p.zmp_foot_margin)
+        rows = min(len(preview), self.pattern.ss_ticks - sample.swing_tick + 1)
+        out = preview.copy()
+        c, s = math.cos(foot[2]), math.sin(foot[2])
+        for i in range(rows):
+            fx, fy = zref.to_foot(foot, (out[i, 0], out[i, 1]))
+            fy = min(max(fy + shift, min(fy, y0)), max(fy, y1))
+            out[i] = (foot[0] + c * fx - s * fy, foot[1] + s * fx + c * fy)
+        return out
 
     def _feet(self, sample: PlanSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Left and right soles (x, y, z, yaw, toes-up pitch) for this tick."""

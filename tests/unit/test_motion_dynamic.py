@@ -80,13 +80,6 @@ def test_push_survival_is_decided_by_the_majority_of_pushes_over_the_gait_cycle(
     assert not wb.most_survive(wb.FEEDBACK_OFF, 0, push_s, wb.PUSH_MAX_NS, phases=2)
 
 
-@pytest.mark.xfail(strict=True, reason="not reached: on the DC motors (the gyro's mean rate "
-                   "over the tick), most pushes over a gait cycle fall from 2.0 N*s with "
-                   "feedback (roll damping 0.02, sideways step adaptation 0.5) and from 1.5 "
-                   "without (ratio 1.33): pushes outwards over the support foot early in a "
-                   "single support fall from 1.5 N*s on; ending that single support early "
-                   "(step re-timing) or waiting for the landing foot's weight saved fewer "
-                   "pushes, see walk_bench")
 def test_sensor_feedback_survives_a_push_1_5_times_the_one_without():
     push_s = wb.SETTLE_S + 3.0
     with_feedback = wb.push_threshold(wb.FEEDBACK, 0, push_s)

@@ -422,6 +422,7 @@ def test_the_walking_file_has_every_parameter_of_the_report():
     ({"offsetRight": [0.01, 0, 0, 0, 0, 0]}, "`offsetRight`"),
     ({"fallDownAngle": "steep"}, "fallDownAngle"),
     ({"stepDuration": -1.0}, "`stepDuration` must be"),
+    ({"ankleStrategyGain": -0.5}, "`ankleStrategyGain` must be in [0, 2]"),
 ])
 def test_walking_file_is_strict_and_errors_name_file_and_key(tmp_path, change, message):
     data = json.loads(mp.WALKING_FILE.read_text())
@@ -481,3 +482,57 @@ def test_step_adaptation_moves_the_landings_towards_a_measured_lean(gain):
         assert max(map(abs, left_shift)) < 1e-9
     else:
         assert max(left_shift) > 0.03  # the left foot lands further left
+
+
+def _references(engine: WalkingEngine, sensors_at, seconds: float):
+    """Per tick of a 0.2 m/s walk: (plan sample, the reference ZMP rows the controller was
+    given), ``sensors_at(frame number)`` giving each tick's readings."""
+    given = []
+    step = engine.controller.step
+
+    def recording_step(preview, *args):
+        given.append(np.array(preview))
+        return step(preview, *args)
+
+    engine.controller.step = recording_step
+    engine.request_speed(0.2, 0.0, 0.0)
+    samples = []
+    for i in range(round(seconds / DT)):
+        engine.tick(sensors_at(i))
+        samples.append(engine.pattern.current)
+    return list(zip(samples, given))
+
+
+@pytest.mark.parametrize("gain", [0.0, 2.0])
+def test_ankle_strategy_moves_the_support_zmp_to_the_foot_edge_towards_a_measured_lean(gain):
+    upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
+    leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
+
+    def sensors_at(i):
+        return leaning if i >= 250 else upright
+
+    changes = {"ankle_strategy_gain": gain, "step_adaptation_deadband": 0.02}
+    calm = _references(_engine(**changes), lambda i: upright, 3.0)
+    pushed = _references(_engine(**changes), sensors_at, 3.0)
+    outer = nao.FOOT_OUTER - PARAMS.zmp_foot_margin  # left foot, its own frame
+    checked = 0
+    for (sample, calm_rows), (_, pushed_rows) in list(zip(calm, pushed))[252:]:
+        if sample.phase != SINGLE or sample.support != nao.LEFT:
+            continue
+        foot = sample.left
+        c, s = math.cos(foot[2]), math.sin(foot[2])
+        rest = PARAMS.single_support_ticks(DT) - sample.swing_tick + 1
+
+        def lateral(rows):
+            return -s * (rows[:, 0] - foot[0]) + c * (rows[:, 1] - foot[1])
+
+        if gain == 0.0:
+            np.testing.assert_array_equal(pushed_rows, calm_rows)
+        else:
+            # this single support's rows at the outer edge less the margin, the rows after
+            # it (double support, the next steps) as planned
+            np.testing.assert_allclose(lateral(pushed_rows[:rest]), outer, atol=1e-9)
+            assert np.all(lateral(calm_rows[:rest]) < outer - 0.02)
+            np.testing.assert_array_equal(pushed_rows[rest:], calm_rows[rest:])
+        checked += 1
+    assert checked > 10
