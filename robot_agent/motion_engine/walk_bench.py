@@ -88,15 +88,19 @@ FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams
 # instead of 3 (the robot already rolls over the support foot's edge, the landing foot
 # misses the floor); waiting at the start of a single support until its foot carries the
 # weight: none of 8 pushes of 1.25 N*s survive (roll damping 0.05; 3 without the wait).
-# Ankle strategy (the reference ZMP of the single support moved towards the capture point's
-# deviation, within the foot): survivors of 8 at 1.25 / 1.5 / 1.75 / 2.0 / 2.25 N*s were
-# 7 / 4 / 5 / 3 / 2 without it; with gain 2.0 8 / 7 / 5 / 3 / 2, with gain 2.0 and step
-# adaptation 0.75 8 / 7 / 5 / 4 / 3 (threshold 2.25 N*s; 1.0: 8 / 5 / 5 / 2 / 1). The
-# pushes in the first 0.19 s of a left single support still fall from 1.75 N*s: the
-# body rolls over the support foot's outer edge, the swing foot does not reach the floor
-# at its landing, and the loaded foot is lifted (it then falls forwards). Tried and left
-# out: a torso roll pulse (both hip rolls, out and back over 0.2-0.3 s, up to 0.2 rad)
-# towards the push or against it: 0-2 of 8 pushes of 2.0 N*s survive instead of 3.
+# Ankle strategy (the preview's single-support reference ZMP moved towards the capture
+# point's deviation, each row within its foot): survivors of 8 at 1.25 / 1.5 / 1.75 / 2.0 /
+# 2.25 N*s were 7 / 4 / 5 / 3 / 2 without it; with gain 2.0 on this single support's rows
+# only 8 / 7 / 5 / 3 / 2, with step adaptation 0.75 8 / 7 / 5 / 4 / 3 (1.0: 8 / 5 / 5 / 2 /
+# 1); on every single support row of the preview with step adaptation 0.75 8 / 8 / 5 / 4 / 3
+# (threshold 2.25 N*s, ZMP RMS 48.8 mm; step adaptation 0.6: the same from 1.5 N*s on, 0.9:
+# 3 of 8 at 2.0 N*s). Pushes in the first
+# 0.19 s of a left single support still fall from 1.75 N*s: the body rolls about the
+# support foot's outer edge, the swing foot misses the floor at its landing, the loaded
+# foot is lifted and the robot falls forwards. Tried and left out: a torso roll pulse
+# (both hip rolls, out and back over 0.2-0.3 s, up to 0.2 rad) towards the push or
+# against it (0-2 of 8 pushes of 2.0 N*s survive instead of 3); lowering the swing foot
+# by the body's roll towards the support foot (the early pushes fall as before).
 FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.02, 0.0, 0.0],
                             "stepAdaptationGain": 0.75, "ankleStrategyGain": 2.0}
 

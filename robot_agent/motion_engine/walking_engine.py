@@ -442,22 +442,24 @@ class WalkingEngine:
 
     def _ankle_strategy(self, sample: PlanSample) -> np.ndarray:
         """The preview's reference ZMP, with the ankle strategy (``ankleStrategyGain``,
-        sensor feedback): in single support the rows of the rest of this single support
-        move sideways towards the capture point's deviation (times the gain), kept inside
-        the support foot less ``zmpFootMargin``. The preview controller then itself plans
-        the CoM to be pushed back by the foot's edge (the plan's ZMP, not its CoM state,
-        moves)."""
+        sensor feedback): while the robot is in single support, the preview's single
+        support rows (the rest of this one and the coming ones) move sideways towards the
+        capture point's deviation (times the gain), each kept inside its support foot
+        less ``zmpFootMargin``; double supports stay as planned. The preview controller
+        then itself plans the CoM against the foot's edge (the plan's ZMP, not its CoM
+        state, moves), and the coming steps give way as their landings do."""
         preview = self.pattern.preview_zmp()
         p = self.params
         shift = p.ankle_strategy_gain * self._deviation_robot[1]
         if shift == 0.0 or sample.phase != SINGLE:
             return preview
-        foot = sample.left if sample.support == nao.LEFT else sample.right
-        x0, x1, y0, y1 = zref.foot_box(sample.support, p.zmp_foot_margin)
-        rows = min(len(preview), self.pattern.ss_ticks - sample.swing_tick + 1)
         out = preview.copy()
-        c, s = math.cos(foot[2]), math.sin(foot[2])
-        for i in range(rows):
+        for i, row in enumerate((sample, *self.pattern.queued())[:len(out)]):
+            if row.phase != SINGLE:
+                continue  # double support: between the feet as planned
+            foot = row.left if row.support == nao.LEFT else row.right
+            _, _, y0, y1 = zref.foot_box(row.support, p.zmp_foot_margin)
+            c, s = math.cos(foot[2]), math.sin(foot[2])
             fx, fy = zref.to_foot(foot, (out[i, 0], out[i, 1]))
             fy = min(max(fy + shift, min(fy, y0)), max(fy, y1))
             out[i] = (foot[0] + c * fx - s * fy, foot[1] + s * fx + c * fy)

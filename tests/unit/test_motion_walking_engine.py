@@ -485,26 +485,26 @@ def test_step_adaptation_moves_the_landings_towards_a_measured_lean(gain):
 
 
 def _references(engine: WalkingEngine, sensors_at, seconds: float):
-    """Per tick of a 0.2 m/s walk: (plan sample, the reference ZMP rows the controller was
-    given), ``sensors_at(frame number)`` giving each tick's readings."""
+    """Per tick of a 0.2 m/s walk: the plan samples of the controller's preview rows (this
+    tick's first) and the reference ZMP rows it was given, ``sensors_at(frame number)``
+    giving each tick's readings."""
     given = []
     step = engine.controller.step
 
     def recording_step(preview, *args):
-        given.append(np.array(preview))
+        samples = (engine.pattern.current, *engine.pattern.queued())[:len(preview)]
+        given.append((samples, np.array(preview)))
         return step(preview, *args)
 
     engine.controller.step = recording_step
     engine.request_speed(0.2, 0.0, 0.0)
-    samples = []
     for i in range(round(seconds / DT)):
         engine.tick(sensors_at(i))
-        samples.append(engine.pattern.current)
-    return list(zip(samples, given))
+    return given
 
 
 @pytest.mark.parametrize("gain", [0.0, 2.0])
-def test_ankle_strategy_moves_the_support_zmp_to_the_foot_edge_towards_a_measured_lean(gain):
+def test_ankle_strategy_moves_the_single_support_zmp_to_the_foot_edges_towards_a_lean(gain):
     upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
     leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
 
@@ -514,25 +514,27 @@ def test_ankle_strategy_moves_the_support_zmp_to_the_foot_edge_towards_a_measure
     changes = {"ankle_strategy_gain": gain, "step_adaptation_deadband": 0.02}
     calm = _references(_engine(**changes), lambda i: upright, 3.0)
     pushed = _references(_engine(**changes), sensors_at, 3.0)
-    outer = nao.FOOT_OUTER - PARAMS.zmp_foot_margin  # left foot, its own frame
+    # the edges towards the left less the margin, in each foot's own frame
+    edge = {nao.LEFT: nao.FOOT_OUTER - PARAMS.zmp_foot_margin,
+            nao.RIGHT: nao.FOOT_INNER - PARAMS.zmp_foot_margin}
     checked = 0
-    for (sample, calm_rows), (_, pushed_rows) in list(zip(calm, pushed))[252:]:
-        if sample.phase != SINGLE or sample.support != nao.LEFT:
+    for (samples, calm_rows), (_, pushed_rows) in list(zip(calm, pushed))[252:]:
+        if samples[0].phase != SINGLE:
             continue
-        foot = sample.left
-        c, s = math.cos(foot[2]), math.sin(foot[2])
-        rest = PARAMS.single_support_ticks(DT) - sample.swing_tick + 1
-
-        def lateral(rows):
-            return -s * (rows[:, 0] - foot[0]) + c * (rows[:, 1] - foot[1])
-
+        checked += 1
         if gain == 0.0:
             np.testing.assert_array_equal(pushed_rows, calm_rows)
-        else:
-            # this single support's rows at the outer edge less the margin, the rows after
-            # it (double support, the next steps) as planned
-            np.testing.assert_allclose(lateral(pushed_rows[:rest]), outer, atol=1e-9)
-            assert np.all(lateral(calm_rows[:rest]) < outer - 0.02)
-            np.testing.assert_array_equal(pushed_rows[rest:], calm_rows[rest:])
-        checked += 1
+            continue
+        for sample, calm_row, pushed_row in zip(samples, calm_rows, pushed_rows):
+            if sample.phase != SINGLE:  # double support: as planned
+                np.testing.assert_array_equal(pushed_row, calm_row)
+                continue
+            foot = sample.left if sample.support == nao.LEFT else sample.right
+            c, s = math.cos(foot[2]), math.sin(foot[2])
+
+            def lateral(row):
+                return -s * (row[0] - foot[0]) + c * (row[1] - foot[1])
+
+            assert lateral(pushed_row) == pytest.approx(edge[sample.support], abs=1e-9)
+            assert lateral(calm_row) < edge[sample.support] - 0.02
     assert checked > 10
