@@ -123,6 +123,8 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
     # from the plan by which the landing feet move (sensor feedback; 0: off)
     step_adaptation_forward_gain: float  # the same forward
     step_adaptation_deadband: float  # m, capture point deviations up to this are walking noise
+    step_adaptation_inward: float  # m, how much closer than footYDistance an adapted landing
+    # may come beside its support foot (sensor feedback; 0: off)
     ankle_strategy_gain: float  # share of the capture point's sideways deviation beyond the
     # deadband by which the reference ZMP of the single support moves towards it, within
     # the support foot (sensor feedback; 0: off)
@@ -186,6 +188,10 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
                "in [0, 2]")
         _check(0.0 <= self.step_adaptation_deadband <= 0.1, "stepAdaptationDeadband",
                "in [0, 0.1] m")
+        _check(0.0 <= self.step_adaptation_inward <= 0.03
+               and self.foot_y_distance - self.step_adaptation_inward >= 0.08,
+               "stepAdaptationInward", "in [0, 0.03] m, with footYDistance less it at least "
+               "0.08 m (the feet's inner edges are 78 mm apart when they touch)")
         _check(0.0 <= self.ankle_strategy_gain <= 2.0, "ankleStrategyGain", "in [0, 2]")
         for key in ("polygon_left", "polygon_right"):
             _check(all(abs(v) <= 0.03 for v in getattr(self, key)), _camel(key),

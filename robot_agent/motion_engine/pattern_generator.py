@@ -291,7 +291,9 @@ class PatternGenerator:
     def shift_landings(self, offset: tuple[float, float]) -> tuple[float, float]:
         """Step adaptation: move the executing step's landing and every landing planned
         after it by ``offset`` (walking-engine frame, m), each kept feasible from its
-        (moved) support foot as :meth:`_constrain` keeps planned steps; the reference ZMP
+        (moved) support foot as :meth:`_constrain` keeps planned steps, but allowed
+        ``stepAdaptationInward`` closer beside it (a pushed robot lands its swing foot
+        under the body, so that the next step can go out); the reference ZMP
         of the queued ticks follows the feet by their support share, the planning front
         (feet, last single support, next R) moves too. Returns how far the next landing
         (the executing step's in single support) moved."""
@@ -306,7 +308,8 @@ class PatternGenerator:
             support = sample.left if sample.support == nao.LEFT else sample.right
             end = sample.swing_end
             moved[end] = self._constrain(sample.support, moved.get(support, support),
-                                         (end[0] + dx, end[1] + dy, end[2]))
+                                         (end[0] + dx, end[1] + dy, end[2]),
+                                         self.params.step_adaptation_inward)
 
         def shift(sample: PlanSample) -> PlanSample:
             left, right = moved.get(sample.left, sample.left), moved.get(sample.right,
@@ -449,10 +452,13 @@ class PatternGenerator:
         speed = clip_speed(p, (v[0], v[1], v[2]))
         return (speed[0] * half, speed[1] * half, speed[2] * half), speed
 
-    def _constrain(self, support_side: int, support: Pose, target: Pose) -> Pose:
+    def _constrain(self, support_side: int, support: Pose, target: Pose,
+                   inward: float = 0.0) -> Pose:
+        """``target`` kept feasible from ``support`` (see the module doc); ``inward``: how
+        much closer than ``footYDistance`` it may come beside the support foot."""
         p = self.params
         x, y, th = poses.relative(support, target)
-        w = p.foot_y_distance
+        w = p.foot_y_distance - inward
         x = _clamp(x, -p.max_speed_x_back * p.step_duration,
                    p.max_speed_x_forward * p.step_duration)
         lateral = max(p.max_speed_y_left, p.max_speed_y_right) * p.step_duration

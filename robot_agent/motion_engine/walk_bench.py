@@ -71,7 +71,7 @@ PUSH_SURVIVE_S = 3.0
 FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
                                 "rollControllerParams": [0.0, 0.0, 0.0],
                                 "stepAdaptationGain": 0.0, "stepAdaptationForwardGain": 0.0,
-                                "ankleStrategyGain": 0.0}
+                                "stepAdaptationInward": 0.0, "ankleStrategyGain": 0.0}
 # The best feedback found with the substep-averaged FSRs (and the rated torques, before
 # the DC motors): ZMP ratios up to 0.15 walk, 0.2 falls within 9 s; roll damping 0.05 on
 # top tracks the ZMP best (walk_bench figures). Sideways step adaptation (DC motors, 0.2 m/s,
@@ -101,8 +101,13 @@ FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams
 # (both hip rolls, out and back over 0.2-0.3 s, up to 0.2 rad) towards the push or
 # against it (0-2 of 8 pushes of 2.0 N*s survive instead of 3); lowering the swing foot
 # by the body's roll towards the support foot (the early pushes fall as before).
+# Landing inwards: an adapted landing may come 15 mm closer beside its support foot (85 mm
+# between the feet's centres, 7 mm between their inner edges), so that the swing foot lands
+# under a body pushed over the support foot and the next step can go out: 8 / 8 / 6 / 6 / 3
+# (20 mm: 8 / 8 / 6 / 5 / 3).
 FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.02, 0.0, 0.0],
-                            "stepAdaptationGain": 0.75, "ankleStrategyGain": 2.0}
+                            "stepAdaptationGain": 0.75, "stepAdaptationInward": 0.015,
+                            "ankleStrategyGain": 2.0}
 
 
 def _log(message: str) -> None:

@@ -231,3 +231,23 @@ def test_shift_landings_moves_the_planned_steps_and_their_zmp_within_the_limits(
         assert (y >= w - 1e-9) if support == nao.RIGHT else (y <= -w + 1e-9)
     assert any(poses.relative(foot, end)[1] > w + 0.04
                for support, foot, end in _steps(after) if support == nao.RIGHT)
+
+
+@pytest.mark.parametrize("inward", [0.0, 0.015])
+def test_shift_landings_may_land_the_swing_foot_closer_beside_the_support_foot(inward):
+    params = mp.replace(PARAMS, step_adaptation_inward=inward)
+    g, _ = _walk(WalkRequest("speed", (0.2, 0.0, 0.0)), 150, params)
+    while not (g.current.phase == SINGLE and g.current.support == nao.LEFT
+               and g.current.swing_tick == 1):
+        g.tick()
+    support = g.current.left
+    landed = g.shift_landings((0.0, 0.05))  # towards the left support foot
+    assert landed == pytest.approx((0.0, inward))
+    y = poses.relative(support, g.current.swing_end)[1]
+    assert y == pytest.approx(-(PARAMS.foot_y_distance - inward))
+    # the steps planned later keep footYDistance
+    samples = [g.tick() for _ in range(400)]
+    planned = _steps(samples)[3:]
+    assert planned
+    for side, foot, end in planned:
+        assert abs(poses.relative(foot, end)[1]) >= PARAMS.foot_y_distance - 1e-9

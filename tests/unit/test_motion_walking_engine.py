@@ -423,6 +423,7 @@ def test_the_walking_file_has_every_parameter_of_the_report():
     ({"fallDownAngle": "steep"}, "fallDownAngle"),
     ({"stepDuration": -1.0}, "`stepDuration` must be"),
     ({"ankleStrategyGain": -0.5}, "`ankleStrategyGain` must be in [0, 2]"),
+    ({"stepAdaptationInward": 0.025}, "`stepAdaptationInward` must be in [0, 0.03] m, with"),
 ])
 def test_walking_file_is_strict_and_errors_name_file_and_key(tmp_path, change, message):
     data = json.loads(mp.WALKING_FILE.read_text())
