@@ -128,6 +128,11 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
     rephase_swing_tick: int  # the swing tick (1 = first of the single support) that waits
     rephase_deviation: float  # m, outwards capture point deviation beyond the deadband
     # from which it waits
+    step_adaptation_inward: float  # m, how much closer than footYDistance an adapted landing
+    # may come beside its support foot (sensor feedback; 0: off)
+    ankle_strategy_gain: float  # share of the capture point's sideways deviation beyond the
+    # deadband by which the reference ZMP of the single support moves towards it, within
+    # the support foot (sensor feedback; 0: off)
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -192,6 +197,11 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
         _check(1 <= self.rephase_swing_tick < self.single_support_ticks(0.01),
                "rephaseSwingTick", "in [1, single support ticks of 10 ms)")
         _check(0.0 <= self.rephase_deviation <= 0.1, "rephaseDeviation", "in [0, 0.1] m")
+        _check(0.0 <= self.step_adaptation_inward <= 0.03
+               and self.foot_y_distance - self.step_adaptation_inward >= 0.08,
+               "stepAdaptationInward", "in [0, 0.03] m, with footYDistance less it at least "
+               "0.08 m (the feet's inner edges are 78 mm apart when they touch)")
+        _check(0.0 <= self.ankle_strategy_gain <= 2.0, "ankleStrategyGain", "in [0, 2]")
         for key in ("polygon_left", "polygon_right"):
             _check(all(abs(v) <= 0.03 for v in getattr(self, key)), _camel(key),
                    "within 0.03 m")

@@ -29,8 +29,9 @@ measures the torso's motion in the field frame. Figures (:func:`measure_walking`
 Speeds, stop and start use the default parameters (walking.json: no ZMP/CoM sensor
 feedback, no GyroTilt, heading control on). The ZMP and push comparisons use
 :data:`FEEDBACK` on top of them ("with feedback": ZMP/CoM observer, roll damping, sideways
-step adaptation, re-phasing) against ``sensorControlRatio``, the GyroTilt and step
-adaptation gains and ``rephaseHoldTicks`` at 0 ("without").
+step adaptation, ankle strategy, re-phasing) against ``sensorControlRatio``, the
+GyroTilt, step adaptation and ankle strategy gains, ``stepAdaptationInward`` and
+``rephaseHoldTicks`` at 0 ("without").
 
 Run: ``nice .venv/bin/python -m robot_agent.motion_engine.walk_bench [--quick]`` (prints
 JSON to stdout, progress to stderr).
@@ -71,36 +72,22 @@ PUSH_SURVIVE_S = 3.0
 FEEDBACK_OFF: dict[str, Any] = {"sensorControlRatio": 0.0, "tiltControllerParams": [0.0, 0.0, 0.0],
                                 "rollControllerParams": [0.0, 0.0, 0.0],
                                 "stepAdaptationGain": 0.0, "stepAdaptationForwardGain": 0.0,
+                                "stepAdaptationInward": 0.0, "ankleStrategyGain": 0.0,
                                 "rephaseHoldTicks": 0}
-# The best feedback found with the substep-averaged FSRs (and the rated torques, before
-# the DC motors): ZMP ratios up to 0.15 walk, 0.2 falls within 9 s; roll damping 0.05 on
-# top tracks the ZMP best (walk_bench figures). Sideways step adaptation (DC motors, 0.2 m/s,
-# seed 0): gain 0.5 with the 0.02 m deadband raises the push threshold from 1.75 to 2.0 N*s
-# (without it 1.75 with this feedback too); gain 1.0 survives about as many pushes of 2.0 N*s;
-# a forward gain of 1.0 on top knocks it over at 0.75 N*s (the walk's own pitching).
-# Since the gyro reads the torso's mean rate over the tick, roll damping 0.05 lets most pushes
-# of 1.25 N*s fall (without feedback: 1.5); with 0.02 most survive up to 1.75 N*s (threshold
-# 2.0; pushes early in a single support, outwards over the support foot, fall from 1.5 N*s
-# on), 0.01 and 0.03 save no more pushes of 2.0 N*s, and the ZMP tracks as well (RMS
-# 47.3 mm at 0.02, 47.4 at 0.05).
-# Tried and left out: ending such a single support early (the swing foot lands at once, the
-# re-planned next step of the pushed-side foot goes out): 1 of 8 pushes of 2.0 N*s survive
-# instead of 3 (the robot already rolls over the support foot's edge, the landing foot
-# misses the floor); waiting at the start of a single support until its foot carries the
-# weight: none of 8 pushes of 1.25 N*s survive (roll damping 0.05; 3 without the wait).
-# Re-phasing (rephaseHoldTicks 8 at swing tick 16, 0.02 m beyond the deadband): a single
-# support waits while the capture point leans out over its support foot; survivors of 8
-# at 1.25 / 1.5 / 1.75 / 2.0 / 2.25 N*s: 7 / 6 / 6 / 4 / 2 (before: 7 / 4 / 5 / 3 up to
-# 2.0), threshold 2.25 N*s. Waiting at swing tick 12 or 14: 2.0 keeps 4, 1.5 saves one
-# fewer (1.75 too at 12); waiting whichever way the body leans: 3 or fewer of 8 at 2.0.
-# Tried and left out: making the planned swing foot the support (the rest of the queue
-# re-planned from the feet) when it still carries 70..90 % of the weight at swing tick
-# 3..12 (2 of 16 pushes of 1.5 and 2.0 N*s survive: pushed out over the loaded foot, the
-# plan keeps it as the support while the body falls past it), also only with the capture
-# point inside that foot (3 of 16); holding the start of a single support while its swing
-# foot is loaded (none of 16).
+# The feedback (DC motors, 0.2 m/s, seed 0; docs/notes.md has what was tried and left out):
+# the ZMP/CoM observer at ratio 0.1 (0.2 falls within 9 s), roll damping 0.02 on the gyro's
+# mean rate (0.05 lets most pushes of 1.25 N*s fall), sideways step adaptation 0.75 beyond
+# the 0.02 m deadband whose landings may come 15 mm closer beside the support foot, the
+# ankle strategy at 2.0 and re-phasing (hold at most 8 ticks at swing tick 16, 0.02 m
+# beyond the deadband). Survivors of 8 pushes at 1.25 / 1.5 / 1.75 / 2.0 / 2.25 / 2.5 N*s:
+# 8 / 7 / 6 / 6 / 3 / 3 (threshold 2.25; without feedback 1.5). Before the ankle strategy,
+# the inward landings and re-phasing: 7 / 4 / 5 / 3 (threshold 2.0). The ankle strategy
+# with the inward landings alone: 8 / 8 / 6 / 6 / 3; re-phasing alone 7 / 6 / 6 / 4 / 2.
+# The pushes in the first 0.19 s of a left single support (outwards over the support foot)
+# still fall from 1.75 N*s. The ZMP tracks about as well (RMS 48.8 mm against 47.3 mm).
 FEEDBACK: dict[str, Any] = {"sensorControlRatio": 0.1, "rollControllerParams": [0.02, 0.0, 0.0],
-                            "stepAdaptationGain": 0.5, "rephaseHoldTicks": 8}
+                            "stepAdaptationGain": 0.75, "stepAdaptationInward": 0.015,
+                            "ankleStrategyGain": 2.0, "rephaseHoldTicks": 8}
 
 
 def _log(message: str) -> None:

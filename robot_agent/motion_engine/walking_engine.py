@@ -30,7 +30,10 @@ Pipeline of a tick (report 2.1, figure 2.1):
    default): the capture point's deviation, from the body lean and its rate, moves this
    step's landing and the later ones (right after 2, before the controller); re-phasing
    (``rephaseHoldTicks``, off by default): while that deviation points outwards over the
-   support foot, the single support waits for the body to rock back (the plan holds).
+   support foot, the single support waits for the body to rock back (the plan holds); the
+   ankle strategy (``ankleStrategyGain``, off by default) moves the reference ZMP of the
+   single supports in the preview the controller of 3 sees towards the same deviation,
+   each within its support foot.
 
 Units: SI inside (m, rad, s); robot frame x forward, y left.
 """
@@ -46,6 +49,7 @@ import numpy as np
 from robot_agent.motion_engine import kinematics as kin
 from robot_agent.motion_engine import nao_model as nao
 from robot_agent.motion_engine import poses
+from robot_agent.motion_engine import zmp_reference as zref
 from robot_agent.motion_engine.parameters import (
     WALKING_FILE,
     WalkingParams,
@@ -247,6 +251,7 @@ class WalkingEngine:
         self._adapted_field = (0.0, 0.0)
         self._lean_mean_robot = (0.0, 0.0)
         self._held_ticks = 0  # ticks the executing single support waited (re-phasing)
+        self._deviation_robot = (0.0, 0.0)  # capture point beyond the deadband, robot frame
 
     def _stand_posture(self) -> np.ndarray:
         """Joint angles standing on the rest feet with the CoM at zh (fixed point of the
@@ -319,7 +324,7 @@ class WalkingEngine:
                                                                            self._fade - fade_step)
         ratio = p.sensor_control_ratio * self._fade
         measurement = self._measure(sample, sensors) if ratio > 0.0 else None
-        state = self.controller.step(self.pattern.preview_zmp(), measurement, ratio,
+        state = self.controller.step(self._ankle_strategy(sample), measurement, ratio,
                                      p.sensor_delay, p.hal_sensor_delay)
         com = (float(state[0, 0]), float(state[0, 1]))
 
@@ -395,8 +400,9 @@ class WalkingEngine:
         self._adapted_phase = sample.phase
         if sample.phase != SINGLE:
             self._held_ticks = 0
-        if (p.step_adaptation_gain == p.step_adaptation_forward_gain == 0.0
-                and p.rephase_hold_ticks == 0
+        self._deviation_robot = (0.0, 0.0)
+        if (p.step_adaptation_gain == p.step_adaptation_forward_gain == p.ankle_strategy_gain
+                == 0.0 and p.rephase_hold_ticks == 0
                 or sample.phase == STAND
                 or sensors.body_angles is None or sensors.gyro is None):
             return sample
@@ -411,12 +417,18 @@ class WalkingEngine:
             rate = self.dt / LEAN_MEAN_S  # the walk's own lean, learnt while undisturbed
             self._lean_mean_robot = (mean[0] + rate * deviation_robot[0],
                                      mean[1] + rate * deviation_robot[1])
-        self._rephase(sample, deviation_robot[1])
+        self._deviation_robot = (math.copysign(max(0.0, abs(deviation_robot[0]) - band),
+                                               deviation_robot[0]),
+                                 math.copysign(max(0.0, abs(deviation_robot[1]) - band),
+                                               deviation_robot[1]))
+        self._rephase(sample, self._deviation_robot[1])
+        if p.step_adaptation_gain == p.step_adaptation_forward_gain == 0.0:
+            return sample
         if sample.phase == SINGLE and sample.swing_tick > ADAPT_UNTIL * self.pattern.ss_ticks:
             return sample
-        wanted_robot = [gain * math.copysign(max(0.0, abs(d) - band), d) for gain, d in
+        wanted_robot = [gain * d for gain, d in
                         zip((p.step_adaptation_forward_gain, p.step_adaptation_gain),
-                            deviation_robot)]
+                            self._deviation_robot)]
         c, s = math.cos(self._pose[2]), math.sin(self._pose[2])
         applied = self._adapted_field
         applied_robot = (c * applied[0] + s * applied[1], -s * applied[0] + c * applied[1])
@@ -439,9 +451,9 @@ class WalkingEngine:
         its support foot rocks back later than the plan changes support; a plan that
         goes on lands the swing foot and lifts the foot the robot still stands on, and the
         side-to-side rocking and the plan drift half a step apart. So while the capture
-        point's sideways deviation (``deviation_y_robot``, m, from :meth:`_adapt_step`)
-        points outwards over the support foot by more than ``rephaseDeviation`` beyond
-        the deadband, the single support waits at swing tick ``rephaseSwingTick`` (the
+        point's sideways deviation beyond the deadband (``deviation_y_robot``, m, from
+        :meth:`_adapt_step`) points outwards over the support foot by more than
+        ``rephaseDeviation``, the single support waits at swing tick ``rephaseSwingTick`` (the
         swing foot hovers, every queued step comes later), at most ``rephaseHoldTicks``
         ticks per single support."""
         p = self.params
@@ -450,9 +462,34 @@ class WalkingEngine:
                 or self._held_ticks >= p.rephase_hold_ticks):
             return
         outwards = deviation_y_robot if sample.support == nao.LEFT else -deviation_y_robot
-        if outwards > p.step_adaptation_deadband + p.rephase_deviation:
+        if outwards > p.rephase_deviation:
             self._held_ticks += 1
             self.pattern.hold()
+
+    def _ankle_strategy(self, sample: PlanSample) -> np.ndarray:
+        """The preview's reference ZMP, with the ankle strategy (``ankleStrategyGain``,
+        sensor feedback): while the robot is in single support, the preview's single
+        support rows (the rest of this one and the coming ones) move sideways towards the
+        capture point's deviation (times the gain), each kept inside its support foot
+        less ``zmpFootMargin``; double supports stay as planned. The preview controller
+        then itself plans the CoM against the foot's edge (the plan's ZMP, not its CoM
+        state, moves), and the coming steps give way as their landings do."""
+        preview = self.pattern.preview_zmp()
+        p = self.params
+        shift = p.ankle_strategy_gain * self._deviation_robot[1]
+        if shift == 0.0 or sample.phase != SINGLE:
+            return preview
+        out = preview.copy()
+        for i, row in enumerate((sample, *self.pattern.queued())[:len(out)]):
+            if row.phase != SINGLE:
+                continue  # double support: between the feet as planned
+            foot = row.left if row.support == nao.LEFT else row.right
+            _, _, y0, y1 = zref.foot_box(row.support, p.zmp_foot_margin)
+            c, s = math.cos(foot[2]), math.sin(foot[2])
+            fx, fy = zref.to_foot(foot, (out[i, 0], out[i, 1]))
+            fy = min(max(fy + shift, min(fy, y0)), max(fy, y1))
+            out[i] = (foot[0] + c * fx - s * fy, foot[1] + s * fx + c * fy)
+        return out
 
     def _feet(self, sample: PlanSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Left and right soles (x, y, z, yaw, toes-up pitch) for this tick."""

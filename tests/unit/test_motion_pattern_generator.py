@@ -246,3 +246,23 @@ def test_hold_repeats_the_executing_sample_and_delays_the_whole_queue_a_tick():
     assert np.allclose(g.preview_zmp(), rows)  # the reference ZMP waits with it
     assert g.tick().swing_tick == 6  # then the plan goes on
     assert np.allclose(g.preview_zmp()[:-1], rows[1:])
+
+
+@pytest.mark.parametrize("inward", [0.0, 0.015])
+def test_shift_landings_may_land_the_swing_foot_closer_beside_the_support_foot(inward):
+    params = mp.replace(PARAMS, step_adaptation_inward=inward)
+    g, _ = _walk(WalkRequest("speed", (0.2, 0.0, 0.0)), 150, params)
+    while not (g.current.phase == SINGLE and g.current.support == nao.LEFT
+               and g.current.swing_tick == 1):
+        g.tick()
+    support = g.current.left
+    landed = g.shift_landings((0.0, 0.05))  # towards the left support foot
+    assert landed == pytest.approx((0.0, inward))
+    y = poses.relative(support, g.current.swing_end)[1]
+    assert y == pytest.approx(-(PARAMS.foot_y_distance - inward))
+    # the steps planned later keep footYDistance
+    samples = [g.tick() for _ in range(400)]
+    planned = _steps(samples)[3:]
+    assert planned
+    for side, foot, end in planned:
+        assert abs(poses.relative(foot, end)[1]) >= PARAMS.foot_y_distance - 1e-9

@@ -424,6 +424,8 @@ def test_the_walking_file_has_every_parameter_of_the_report():
     ({"stepDuration": -1.0}, "`stepDuration` must be"),
     ({"rephaseHoldTicks": -1}, "`rephaseHoldTicks` must be in [0, 50]"),
     ({"rephaseSwingTick": 30}, "`rephaseSwingTick` must be in [1, single support ticks"),
+    ({"ankleStrategyGain": -0.5}, "`ankleStrategyGain` must be in [0, 2]"),
+    ({"stepAdaptationInward": 0.025}, "`stepAdaptationInward` must be in [0, 0.03] m, with"),
 ])
 def test_walking_file_is_strict_and_errors_name_file_and_key(tmp_path, change, message):
     data = json.loads(mp.WALKING_FILE.read_text())
@@ -514,3 +516,59 @@ def test_rephasing_waits_while_the_body_leans_out_over_the_support_foot(hold_tic
         # Leaning left is outwards over the left foot only: the right foot hovers there.
         waited = hold_ticks if support == nao.LEFT else 0
         assert ticks == ss + waited
+
+
+def _references(engine: WalkingEngine, sensors_at, seconds: float):
+    """Per tick of a 0.2 m/s walk: the plan samples of the controller's preview rows (this
+    tick's first) and the reference ZMP rows it was given, ``sensors_at(frame number)``
+    giving each tick's readings."""
+    given = []
+    step = engine.controller.step
+
+    def recording_step(preview, *args):
+        samples = (engine.pattern.current, *engine.pattern.queued())[:len(preview)]
+        given.append((samples, np.array(preview)))
+        return step(preview, *args)
+
+    engine.controller.step = recording_step
+    engine.request_speed(0.2, 0.0, 0.0)
+    for i in range(round(seconds / DT)):
+        engine.tick(sensors_at(i))
+    return given
+
+
+@pytest.mark.parametrize("gain", [0.0, 2.0])
+def test_ankle_strategy_moves_the_single_support_zmp_to_the_foot_edges_towards_a_lean(gain):
+    upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
+    leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
+
+    def sensors_at(i):
+        return leaning if i >= 250 else upright
+
+    changes = {"ankle_strategy_gain": gain, "step_adaptation_deadband": 0.02}
+    calm = _references(_engine(**changes), lambda i: upright, 3.0)
+    pushed = _references(_engine(**changes), sensors_at, 3.0)
+    # the edges towards the left less the margin, in each foot's own frame
+    edge = {nao.LEFT: nao.FOOT_OUTER - PARAMS.zmp_foot_margin,
+            nao.RIGHT: nao.FOOT_INNER - PARAMS.zmp_foot_margin}
+    checked = 0
+    for (samples, calm_rows), (_, pushed_rows) in list(zip(calm, pushed))[252:]:
+        if samples[0].phase != SINGLE:
+            continue
+        checked += 1
+        if gain == 0.0:
+            np.testing.assert_array_equal(pushed_rows, calm_rows)
+            continue
+        for sample, calm_row, pushed_row in zip(samples, calm_rows, pushed_rows):
+            if sample.phase != SINGLE:  # double support: as planned
+                np.testing.assert_array_equal(pushed_row, calm_row)
+                continue
+            foot = sample.left if sample.support == nao.LEFT else sample.right
+            c, s = math.cos(foot[2]), math.sin(foot[2])
+
+            def lateral(row):
+                return -s * (row[0] - foot[0]) + c * (row[1] - foot[1])
+
+            assert lateral(pushed_row) == pytest.approx(edge[sample.support], abs=1e-9)
+            assert lateral(calm_row) < edge[sample.support] - 0.02
+    assert checked > 10
