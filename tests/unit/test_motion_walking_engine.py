@@ -454,6 +454,10 @@ def test_overrides_are_validated_like_the_file():
         mp.load_walking(overrides={"stepDuration": float("nan")})
 
 
+UPRIGHT = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
+LEANING_LEFT = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
+
+
 def _landings(engine: WalkingEngine, sensors_at, seconds: float):
     """The swing targets of the single supports walked at 0.2 m/s (walking-engine frame),
     ``sensors_at(frame number)`` giving each tick's readings."""
@@ -469,14 +473,11 @@ def _landings(engine: WalkingEngine, sensors_at, seconds: float):
 
 @pytest.mark.parametrize("gain", [0.0, 1.0])
 def test_step_adaptation_moves_the_landings_towards_a_measured_lean(gain):
-    upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
-    leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
-
     def sensors_at(i):
-        return leaning if 250 <= i < 275 else upright
+        return LEANING_LEFT if 250 <= i < 275 else UPRIGHT
 
     changes = {"step_adaptation_gain": gain, "step_adaptation_deadband": 0.02}
-    calm = _landings(_engine(**changes), lambda i: upright, 4.0)
+    calm = _landings(_engine(**changes), lambda i: UPRIGHT, 4.0)
     pushed = _landings(_engine(**changes), sensors_at, 4.0)
     left_shift = [pushed[k][1][1] - calm[k][1][1] for k in calm
                   if k in pushed and calm[k][0] == nao.RIGHT]
@@ -500,13 +501,11 @@ def _single_support_ticks(engine: WalkingEngine, sensors_at, seconds: float):
 
 @pytest.mark.parametrize("hold_ticks", [0, 6])
 def test_rephasing_waits_while_the_body_leans_out_over_the_support_foot(hold_ticks):
-    upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
-    leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
     changes = {"rephase_hold_ticks": hold_ticks, "rephase_swing_tick": 10,
                "rephase_deviation": 0.01, "step_adaptation_deadband": 0.02}
-    calm = _single_support_ticks(_engine(**changes), lambda i: upright, 3.0)
+    calm = _single_support_ticks(_engine(**changes), lambda i: UPRIGHT, 3.0)
     pushed = _single_support_ticks(_engine(**changes),
-                                   lambda i: leaning if i >= 150 else upright, 3.0)
+                                   lambda i: LEANING_LEFT if i >= 150 else UPRIGHT, 3.0)
     ss = PARAMS.single_support_ticks(DT)
     assert {ticks for _, ticks in list(calm.values())[1:-1]} == {ss}
     late = [(support, ticks) for step, (support, ticks) in pushed.items()
@@ -539,14 +538,11 @@ def _references(engine: WalkingEngine, sensors_at, seconds: float):
 
 @pytest.mark.parametrize("gain", [0.0, 2.0])
 def test_ankle_strategy_moves_the_single_support_zmp_to_the_foot_edges_towards_a_lean(gain):
-    upright = WalkSensors(gyro=(0.0, 0.0), body_angles=(0.0, 0.0))
-    leaning = WalkSensors(gyro=(-0.3, 0.0), body_angles=(-0.15, 0.0))  # tipping to the left
-
     def sensors_at(i):
-        return leaning if i >= 250 else upright
+        return LEANING_LEFT if i >= 250 else UPRIGHT
 
     changes = {"ankle_strategy_gain": gain, "step_adaptation_deadband": 0.02}
-    calm = _references(_engine(**changes), lambda i: upright, 3.0)
+    calm = _references(_engine(**changes), lambda i: UPRIGHT, 3.0)
     pushed = _references(_engine(**changes), sensors_at, 3.0)
     # the edges towards the left less the margin, in each foot's own frame
     edge = {nao.LEFT: nao.FOOT_OUTER - PARAMS.zmp_foot_margin,
