@@ -34,6 +34,7 @@ WALKING_FILE = PARAMS_DIR / "walking.json"
 CONTROLLER_FILE = PARAMS_DIR / "zmp_ip_controller.json"
 KICK_FILE = PARAMS_DIR / "kick.json"
 SPECIAL_ACTIONS_FILE = PARAMS_DIR / "special_actions.json"
+MOTION_TICK_S = 0.01  # the motion cycle (100 Hz)
 
 T = TypeVar("T")
 
@@ -138,7 +139,7 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
         for name in self.__struct_fields__:
             value = getattr(self, name)
             values = value if isinstance(value, tuple) else (value,)
-            _check(_finite(*[float(v) for v in values]), _camel(name), "finite")
+            _check(_finite(*[float(v) for v in values]), camel_key(name), "finite")
         _check(0.0 <= self.foot_pitch <= 0.5, "footPitch", "in [0, 0.5] rad")
         _check(abs(self.x_offset) <= 0.05, "xOffset", "in [-0.05, 0.05] m")
         _check(0.0 < self.step_height <= 0.06, "stepHeight", "in (0, 0.06] m")
@@ -146,11 +147,11 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
         _check(0.0 < self.double_support_ratio < 1.0, "doubleSupportRatio", "in (0, 1)")
         for key in ("crouching_down_phase_length", "starting_phase_length",
                     "stopping_phase_length"):
-            _check(0.02 <= getattr(self, key) <= 5.0, _camel(key), "in [0.02, 5] s")
+            _check(0.02 <= getattr(self, key) <= 5.0, camel_key(key), "in [0.02, 5] s")
         _check(self.zmp_smooth_phase >= 0, "zmpSmoothPhase", ">= 0 frames")
         for key in ("max_speed_x_forward", "max_speed_x_back", "max_speed_y_left",
                     "max_speed_y_right", "max_speed_x_forward_omni"):
-            _check(0.0 < getattr(self, key) <= 1.0, _camel(key), "in (0, 1] m/s")
+            _check(0.0 < getattr(self, key) <= 1.0, camel_key(key), "in (0, 1] m/s")
         _check(self.max_speed_x_forward_omni <= self.max_speed_x_forward,
                "maxSpeedXForwardOmni", "<= maxSpeedXForward")
         _check(0.0 < self.max_speed_r <= 4.0, "maxSpeedR", "in (0, 4] rad/s")
@@ -159,7 +160,7 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
         for key in ("stop_pos_threshold_x", "stop_pos_threshold_y", "stop_speed_threshold_x",
                     "stop_speed_threshold_y", "max_foot_speed", "max_acc_x", "max_acc_y",
                     "max_acc_r", "walk_to_tolerance_xy", "walk_to_tolerance_r"):
-            _check(getattr(self, key) > 0.0, _camel(key), "> 0")
+            _check(getattr(self, key) > 0.0, camel_key(key), "> 0")
         _check(self.out_filter_order >= 0, "outFilterOrder", ">= 0")
         _check(0 <= self.sensor_delay <= 10, "sensorDelay", "in [0, 10] frames")
         _check(0 <= self.hal_sensor_delay <= 10, "halSensorDelay", "in [0, 10] frames")
@@ -167,7 +168,7 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
         _check(self.walk_request_filter_len >= 1, "walkRequestFilterLen", ">= 1")
         _check(0.0 <= self.acc_x_alpha <= 1.0, "accXAlpha", "in [0, 1]")
         for key in ("acc_delay_x", "acc_delay_y", "acc_delay_r"):
-            _check(getattr(self, key) >= 1, _camel(key), ">= 1 frame")
+            _check(getattr(self, key) >= 1, camel_key(key), ">= 1 frame")
         _check(self.speed_apply_delay >= 0, "speedApplyDelay", ">= 0 frames")
         _check(0.0 <= self.leg_joint_hardness <= 1.0, "legJointHardness", "in [0, 1]")
         _check(0.0 <= self.arm_joint_hardness <= 1.0, "armJointHardness", "in [0, 1]")
@@ -194,23 +195,24 @@ class WalkingParams(Struct, frozen=True, forbid_unknown_fields=True, rename="cam
         _check(0.0 <= self.step_adaptation_deadband <= 0.1, "stepAdaptationDeadband",
                "in [0, 0.1] m")
         _check(0 <= self.rephase_hold_ticks <= 50, "rephaseHoldTicks", "in [0, 50] frames")
-        _check(1 <= self.rephase_swing_tick < self.single_support_ticks(0.01),
-               "rephaseSwingTick", "in [1, single support ticks of 10 ms)")
+        single_support_ticks = self.single_support_ticks(MOTION_TICK_S)
+        _check(1 <= self.rephase_swing_tick < single_support_ticks, "rephaseSwingTick",
+               f"in [1, {single_support_ticks}) (the single support's ticks of 10 ms)")
         _check(0.0 <= self.rephase_deviation <= 0.1, "rephaseDeviation", "in [0, 0.1] m")
         _check(0.0 <= self.step_adaptation_inward <= 0.03
                and self.foot_y_distance - self.step_adaptation_inward >= 0.08,
                "stepAdaptationInward", "in [0, 0.03] m, with footYDistance less it at least "
-               "0.08 m (the feet's inner edges are 78 mm apart when they touch)")
+               "0.08 m (the foot centres are 78 mm apart when the inner edges touch)")
         _check(0.0 <= self.ankle_strategy_gain <= 2.0, "ankleStrategyGain", "in [0, 2]")
         for key in ("polygon_left", "polygon_right"):
-            _check(all(abs(v) <= 0.03 for v in getattr(self, key)), _camel(key),
+            _check(all(abs(v) <= 0.03 for v in getattr(self, key)), camel_key(key),
                    "within 0.03 m")
         for key in ("zmp_left", "zmp_right"):
             x, y = getattr(self, key)
-            _check(-0.03 <= x <= 0.06 and abs(y) <= 0.03, _camel(key),
+            _check(-0.03 <= x <= 0.06 and abs(y) <= 0.03, camel_key(key),
                    "inside the foot (x in [-0.03, 0.06], |y| <= 0.03 m)")
         for key in ("offset_left", "offset_right"):
-            _check(all(abs(v) <= 0.2 for v in getattr(self, key)), _camel(key),
+            _check(all(abs(v) <= 0.2 for v in getattr(self, key)), camel_key(key),
                    "within 0.2 rad")
         _check(self.offset_right[0] == self.offset_left[0], "offsetRight",
                "starting with offsetLeft's first value (HipYawPitch is one motor)")
@@ -251,7 +253,7 @@ class ZmpControllerParams(Struct, frozen=True, forbid_unknown_fields=True,
             _check(_finite(*[float(v) for v in values]), _CONTROLLER_NAMES[name], "finite")
         _check(9.0 < self.g < 10.5, "g", "in (9, 10.5) m/s^2")
         _check(0.1 <= self.zh <= 0.4, "zh", "in [0.1, 0.4] m")
-        _check(abs(self.dt - 0.01) < 1e-9, "dt", "0.01 s (the motion tick)")
+        _check(abs(self.dt - MOTION_TICK_S) < 1e-9, "dt", "0.01 s (the motion tick)")
         _check(self.r > 0.0, "R", "> 0")
         _check(self.qx >= 0.0, "Qx", ">= 0")
         _check(self.qe > 0.0, "Qe", "> 0")
@@ -307,13 +309,13 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
-            _check(math.isfinite(getattr(self, name)), _camel(name), "finite")
+            _check(math.isfinite(getattr(self, name)), camel_key(name), "finite")
         for key in ("lean_duration", "prepare_duration", "prepare_back_duration",
                     "lean_back_duration"):
-            _check(0.05 <= getattr(self, key) <= 3.0, _camel(key), "in [0.05, 3] s")
+            _check(0.05 <= getattr(self, key) <= 3.0, camel_key(key), "in [0.05, 3] s")
         _check(0.0 <= self.com_height_drop <= 0.05, "comHeightDrop", "in [0, 0.05] m")
         for key in ("lean_roll_front", "lean_roll_side"):
-            _check(abs(getattr(self, key)) <= 0.3, _camel(key), "within 0.3 rad")
+            _check(abs(getattr(self, key)) <= 0.3, camel_key(key), "within 0.3 rad")
         _check(abs(self.com_offset_y) <= 0.03 and abs(self.com_offset_x) <= 0.04,
                "comOffsetY/comOffsetX", "inside the foot (|y| <= 0.03, |x| <= 0.04 m)")
         _check(0.0 <= self.strike_height <= 0.08, "strikeHeight", "in [0, 0.08] m")
@@ -323,7 +325,7 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
         _check(0.0 <= self.back_swing_pitch <= 1.5, "backSwingPitch", "in [0, 1.5] rad")
         _check(0.0 <= self.max_reach_back <= 0.12, "maxReachBack", "in [0, 0.12] m")
         for key in ("prepare_distance", "side_prepare_distance"):
-            _check(0.02 <= getattr(self, key) <= 0.2, _camel(key), "in [0.02, 0.2] m")
+            _check(0.02 <= getattr(self, key) <= 0.2, camel_key(key), "in [0.02, 0.2] m")
         _check(0.0 <= self.follow_through <= 0.15, "followThrough", "in [0, 0.15] m")
         _check(0.0 <= self.foot_contact_front <= 0.1, "footContactFront", "in [0, 0.1] m")
         _check(0.0 <= self.foot_contact_side <= 0.05, "footContactSide", "in [0, 0.05] m")
@@ -350,7 +352,8 @@ class KickParams(Struct, frozen=True, forbid_unknown_fields=True, rename="camel"
 
 
 # --------------------------------------------------------------------------- loading
-def _camel(name: str) -> str:
+def camel_key(name: str) -> str:
+    """The file's key of a parameter field (``ankle_p`` -> ``ankleP``)."""
     head, *rest = name.split("_")
     return head + "".join(part[:1].upper() + part[1:] for part in rest)
 

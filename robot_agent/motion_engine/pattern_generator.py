@@ -60,6 +60,9 @@ STAND, DOUBLE, SINGLE = 0, 1, 2
 Speed = tuple[float, float, float]
 ZERO_SPEED: Speed = (0.0, 0.0, 0.0)
 _EPS_SPEED = 1e-4
+# rad: a landing turned this much against its support foot no longer comes inwards
+# (``stepAdaptationInward``: 7 mm between the inner edges, a heel 50 mm behind the ankle)
+INWARD_UNTIL_TURN_RAD = 0.1
 
 
 @dataclass(slots=True, frozen=True)
@@ -232,6 +235,12 @@ class PatternGenerator:
     def preview_zmp(self) -> np.ndarray:
         """Reference ZMP of the current tick and the ``preview - 1`` after it (N x 2)."""
         return self._zmp[self._current_row:self._current_row + self.preview]
+
+    def preview_samples(self) -> tuple[PlanSample, ...]:
+        """The plan samples of the rows of :meth:`preview_zmp`, in order (after a
+        :meth:`hold` the executing sample heads the queue in its own row)."""
+        first = (self.current,) if self._current_row < self._head else ()
+        return (*first, *self._queue)[:self.preview]
 
     def queued(self) -> tuple[PlanSample, ...]:
         """The planned samples after the current one (for tests and debugging)."""
@@ -467,17 +476,18 @@ class PatternGenerator:
         much closer than ``footYDistance`` it may come beside the support foot."""
         p = self.params
         x, y, th = poses.relative(support, target)
-        w = p.foot_y_distance - inward
         x = _clamp(x, -p.max_speed_x_back * p.step_duration,
                    p.max_speed_x_forward * p.step_duration)
         lateral = max(p.max_speed_y_left, p.max_speed_y_right) * p.step_duration
         opening = p.max_speed_r * p.step_duration
+        th = _clamp(th, 0.0, opening) if support_side == nao.RIGHT else _clamp(th, -opening, 0.0)
+        # A turned foot's heel sweeps inwards: only a straight landing comes the full
+        # ``inward`` closer.
+        w = p.foot_y_distance - inward * max(0.0, 1.0 - abs(th) / INWARD_UNTIL_TURN_RAD)
         if support_side == nao.RIGHT:  # the left foot swings
             y = _clamp(y, w, w + lateral)
-            th = _clamp(th, 0.0, opening)
         else:
             y = _clamp(y, -w - lateral, -w)
-            th = _clamp(th, -opening, 0.0)
         return poses.compose(support, (x, y, th))
 
     def _plan_step(self, support: int) -> None:

@@ -46,6 +46,7 @@ from robot_agent.motion_engine import nao_model as nao
 from robot_agent.motion_engine.parameters import (
     SPECIAL_ACTIONS_FILE,
     MotionParameterError,
+    camel_key,
     convert,
     read_json,
 )
@@ -74,15 +75,15 @@ class FootBalance(Struct, frozen=True, forbid_unknown_fields=True, rename="camel
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
             if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"`{name}` must be finite")
+                raise ValueError(f"`{camel_key(name)}` must be finite")
         for name in ("ankle_p", "hip_p"):
             if not 0.0 <= getattr(self, name) <= 5.0:
-                raise ValueError(f"`{name}` must be in [0, 5]")
+                raise ValueError(f"`{camel_key(name)}` must be in [0, 5]")
         for name in ("ankle_d_s", "hip_d_s"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"`{name}` must be in [0, 1] s")
+                raise ValueError(f"`{camel_key(name)}` must be in [0, 1] s")
         if not 0.0 < self.limit_rad <= 0.5:
-            raise ValueError("`limit_rad` must be in (0, 0.5] rad")
+            raise ValueError("`limitRad` must be in (0, 0.5] rad")
 
 
 def feet_tip_rad(joints: np.ndarray, body_angles: tuple[float, float]) -> float:
@@ -234,7 +235,6 @@ class SpecialActionPlayer:
         self._from = np.zeros(nao.NUM_JOINTS)
         self._target = np.zeros(nao.NUM_JOINTS)
         self._stiffness = 0.0
-        self._last_out = np.zeros(nao.NUM_JOINTS)
         self._last_tip: float | None = None
         self.exiting = False
 
@@ -262,7 +262,6 @@ class SpecialActionPlayer:
         self._from = np.array(current, dtype=float)
         self._target = self._resolve(frames[0], self._from)
         self._stiffness = frames[0].stiffness
-        self._last_out = self._from.copy()
         self._last_tip = None
 
     @staticmethod
@@ -303,6 +302,8 @@ class SpecialActionPlayer:
                     self._stiffness = self._frames[self._index].stiffness
         if frame.balance:
             joints = self._balanced(joints, body_angles, joint_angles)
+        else:
+            self._last_tip = None  # a later balanced frame starts its rate afresh
         return self._out(joints, self.done)
 
     def _balanced(self, joints: np.ndarray, body_angles: tuple[float, float] | None,
@@ -312,7 +313,9 @@ class SpecialActionPlayer:
         if gains is None or body_angles is None:
             self._last_tip = None
             return joints
-        tip = feet_tip_rad(measured if measured is not None else self._last_out, body_angles)
+        # Without measured joints the tip comes from the frame's own targets (not the
+        # corrected output: that would feed the correction back on itself).
+        tip = feet_tip_rad(measured if measured is not None else joints, body_angles)
         rate = 0.0 if self._last_tip is None else (tip - self._last_tip) / self.dt
         self._last_tip = tip
         limit = gains.limit_rad
@@ -326,6 +329,5 @@ class SpecialActionPlayer:
     def _out(self, joints: np.ndarray, done: bool) -> SpecialFrame:
         out = np.clip(joints, nao.JOINT_MIN, nao.JOINT_MAX)
         out[nao.R_LEG] = out[nao.L_LEG]
-        self._last_out = out
         return SpecialFrame(out.copy(), np.full(nao.NUM_JOINTS, self._stiffness), self.name or "",
                             done, self.exiting)

@@ -469,9 +469,10 @@ class WalkingEngine:
     def _ankle_strategy(self, sample: PlanSample) -> np.ndarray:
         """The preview's reference ZMP, with the ankle strategy (``ankleStrategyGain``,
         sensor feedback): while the robot is in single support, the preview's single
-        support rows (the rest of this one and the coming ones) move sideways towards the
-        capture point's deviation (times the gain), each kept inside its support foot
-        less ``zmpFootMargin``; double supports stay as planned. The preview controller
+        support rows (the rest of this one and the coming ones) move along their support
+        foot's lateral axis by the capture point's sideways deviation (robot frame, times
+        the gain), each kept inside its foot less ``zmpFootMargin``; double supports stay
+        as planned. The preview controller
         then itself plans the CoM against the foot's edge (the plan's ZMP, not its CoM
         state, moves), and the coming steps give way as their landings do."""
         preview = self.pattern.preview_zmp()
@@ -480,7 +481,7 @@ class WalkingEngine:
         if shift == 0.0 or sample.phase != SINGLE:
             return preview
         out = preview.copy()
-        for i, row in enumerate((sample, *self.pattern.queued())[:len(out)]):
+        for i, row in enumerate(self.pattern.preview_samples()):
             if row.phase != SINGLE:
                 continue  # double support: between the feet as planned
             foot = row.left if row.support == nao.LEFT else row.right

@@ -241,7 +241,11 @@ def test_hold_repeats_the_executing_sample_and_delays_the_whole_queue_a_tick():
     before = [held, *g.queued()]
     rows = g.preview_zmp().copy()
     g.hold()
+    # the preview's rows and their samples stay paired on the holding tick
+    assert np.allclose([s.zmp for s in g.preview_samples()], rows)
+    assert g.preview_samples()[1] == before[1]
     assert g.tick() == held  # the same tick of the same single support again
+    assert np.allclose([s.zmp for s in g.preview_samples()], g.preview_zmp())
     assert [g.current, *g.queued()][:len(before)] == before
     assert np.allclose(g.preview_zmp(), rows)  # the reference ZMP waits with it
     assert g.tick().swing_tick == 6  # then the plan goes on
@@ -266,3 +270,14 @@ def test_shift_landings_may_land_the_swing_foot_closer_beside_the_support_foot(i
     assert planned
     for side, foot, end in planned:
         assert abs(poses.relative(foot, end)[1]) >= PARAMS.foot_y_distance - 1e-9
+
+
+@pytest.mark.parametrize("turn_rad, inward_m", [(0.0, 0.015), (0.05, 0.0075), (0.1, 0.0)])
+def test_only_a_straight_landing_comes_the_full_inward_closer(turn_rad, inward_m):
+    """A turned foot's heel sweeps inwards: the inward allowance fades out with the turn."""
+    params = mp.replace(PARAMS, step_adaptation_inward=0.015)
+    g = PatternGenerator(params, PREVIEW, DT)
+    support = (0.3, -0.2, 1.0)  # the right foot, field frame
+    target = poses.compose(support, (0.02, 0.0, turn_rad))  # asked right beside it
+    landed = poses.relative(support, g._constrain(nao.RIGHT, support, target, inward=0.015))
+    assert landed == pytest.approx((0.02, PARAMS.foot_y_distance - inward_m, turn_rad))

@@ -229,16 +229,16 @@ def test_balanced_frames_without_body_angles_play_the_targets():
     assert frames[-1].joints == pytest.approx(_stand_joints())
 
 
-def test_the_balance_reads_the_last_targets_without_measured_joints():
+def test_without_measured_joints_the_balance_reads_the_frame_targets():
     player = SpecialActionPlayer(_balanced_actions(GAINS))
     player.start("rise", _stand_joints())
     for _ in range(10):
         player.tick((0.0, -0.1))
-    first = player.tick((0.0, -0.1)).joints  # the targets were flat: a tip of 0.1
-    assert first[ANKLES] == pytest.approx(_stand_joints()[ANKLES] + 0.1)
-    # the corrected targets put the toes down: the same torso now tips them less
-    second = player.tick((0.0, -0.1)).joints
-    assert np.all(second[ANKLES] < first[ANKLES])
+    # the targets are flat feet: the torso tipped back 0.1 is a tip of 0.1 on every tick,
+    # not one that the correction itself (toes down) would take back on the next
+    for _ in range(10):
+        joints = player.tick((0.0, -0.1)).joints
+        assert joints[ANKLES] == pytest.approx(_stand_joints()[ANKLES] + 0.1)
 
 
 @pytest.mark.parametrize("change, message", [
@@ -247,14 +247,17 @@ def test_the_balance_reads_the_last_targets_without_measured_joints():
     (lambda d: d["stand_up_back"].pop("balance"), "frames marked `balance` need"),
     (lambda d: d["stand"].update(balance=d["stand_up_back"]["balance"]),
      "the gains need such frames"),
-    (lambda d: d["stand_up_back"]["balance"].update(ankleP=-1.0), "`ankle_p` must be in [0, 5]"),
-    (lambda d: d["stand_up_back"]["balance"].update(hipDS=2.0), "`hip_d_s` must be in [0, 1] s"),
-    (lambda d: d["stand_up_back"]["balance"].update(limitRad=0.0), "`limit_rad`"),
+    (lambda d: d["stand_up_back"]["balance"].update(ankleP=-1.0), "`ankleP` must be in [0, 5]"),
+    (lambda d: d["stand_up_back"]["balance"].update(hipDS=2.0), "`hipDS` must be in [0, 1] s"),
+    (lambda d: d["stand_up_back"]["balance"].update(limitRad=0.0),
+     "`limitRad` must be in (0, 0.5] rad"),
     (lambda d: d["stand_up_back"]["balance"].update(gain=1.0), "gain"),
 ])
 def test_the_balance_gains_are_strict(tmp_path, change, message):
     path = _write(tmp_path, change)
     with pytest.raises(mp.MotionParameterError) as error:
         load_special_actions(path)
-    assert "stand_up_back" in str(error.value) or "stand" in str(error.value)
+    assert str(path) in str(error.value)
+    assert "`stand`" in str(error.value) if "such frames" in message \
+        else "`stand_up_back`" in str(error.value)
     assert message in str(error.value)

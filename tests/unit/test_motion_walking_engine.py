@@ -423,7 +423,7 @@ def test_the_walking_file_has_every_parameter_of_the_report():
     ({"fallDownAngle": "steep"}, "fallDownAngle"),
     ({"stepDuration": -1.0}, "`stepDuration` must be"),
     ({"rephaseHoldTicks": -1}, "`rephaseHoldTicks` must be in [0, 50]"),
-    ({"rephaseSwingTick": 30}, "`rephaseSwingTick` must be in [1, single support ticks"),
+    ({"rephaseSwingTick": 30}, "`rephaseSwingTick` must be in [1, 23) (the single support"),
     ({"ankleStrategyGain": -0.5}, "`ankleStrategyGain` must be in [0, 2]"),
     ({"stepAdaptationInward": 0.025}, "`stepAdaptationInward` must be in [0, 0.03] m, with"),
 ])
@@ -525,7 +525,7 @@ def _references(engine: WalkingEngine, sensors_at, seconds: float):
     step = engine.controller.step
 
     def recording_step(preview, *args):
-        samples = (engine.pattern.current, *engine.pattern.queued())[:len(preview)]
+        samples = engine.pattern.preview_samples()
         given.append((samples, np.array(preview)))
         return step(preview, *args)
 
