@@ -273,19 +273,25 @@ class SpecialActionPlayer:
         return self._index >= len(self._frames)
 
     @property
-    def on_feet(self) -> bool:
-        """The frame being played (the last one once done) has the robot on its feet."""
+    def frame(self) -> KeyFrame | None:
+        """The frame being played (the last one once done; None before any action)."""
         if not self._frames:
-            return False
-        return self._frames[min(self._index, len(self._frames) - 1)].on_feet
+            return None
+        return self._frames[min(self._index, len(self._frames) - 1)]
+
+    @property
+    def on_feet(self) -> bool:
+        """The frame being played has the robot on its feet."""
+        return self.frame is not None and self.frame.on_feet
 
     def tick(self, body_angles: tuple[float, float] | None = None,
              joint_angles: np.ndarray | None = None) -> SpecialFrame:
         """``body_angles`` (roll, tilt, rad) and ``joint_angles`` (26 measured angles; else
-        the last targets): what the balance feedback of frames marked ``balance`` reads."""
-        if self.name is None:
+        the frame's targets): what the balance feedback of frames marked ``balance``
+        reads."""
+        frame = self.frame
+        if self.name is None or frame is None:
             raise RuntimeError("no special action started")
-        frame = self._frames[min(self._index, len(self._frames) - 1)]
         if self.done:
             joints = self._target
         else:

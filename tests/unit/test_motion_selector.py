@@ -286,11 +286,10 @@ def test_the_stand_up_balance_reads_the_selectors_body_angles():
     ankles = [nao.JOINT_INDEX["LAnklePitch"], nao.JOINT_INDEX["RAnklePitch"]]
     balanced = []
     while selectors[1].state == SPECIAL:  # to the end (the other one, lying, starts again)
-        index = players[0]._index
+        balanced.append(players[0].frame.balance)
         a = selectors[0].tick(WALK_CMD, sensors=on_back)
         b = selectors[1].tick(WALK_CMD, sensors=WalkSensors())
         assert a.motion == SPECIAL and b.motion == SPECIAL
-        balanced.append(action.frames[index].balance)
         expected = action.balance.limit_rad if balanced[-1] else 0.0
         assert a.joints[ankles] - b.joints[ankles] == pytest.approx([expected] * 2, abs=1e-9)
     assert any(balanced) and not all(balanced)
