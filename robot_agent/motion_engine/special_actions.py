@@ -335,5 +335,5 @@ class SpecialActionPlayer:
     def _out(self, joints: np.ndarray, done: bool) -> SpecialFrame:
         out = np.clip(joints, nao.JOINT_MIN, nao.JOINT_MAX)
         out[nao.R_LEG] = out[nao.L_LEG]
-        return SpecialFrame(out.copy(), np.full(nao.NUM_JOINTS, self._stiffness), self.name or "",
+        return SpecialFrame(out, np.full(nao.NUM_JOINTS, self._stiffness), self.name or "",
                             done, self.exiting)
