@@ -453,9 +453,9 @@ class WalkingEngine:
         side-to-side rocking and the plan drift half a step apart. So while the capture
         point's sideways deviation beyond the deadband (``deviation_y_robot``, m, from
         :meth:`_adapt_step`) points outwards over the support foot by more than
-        ``rephaseDeviation``, the single support waits at swing tick ``rephaseSwingTick`` (the
-        swing foot hovers, every queued step comes later), at most ``rephaseHoldTicks``
-        ticks per single support."""
+        ``rephaseDeviation``, the single support waits at swing tick ``rephaseSwingTick``
+        (the swing foot hovers, every queued step comes later), at most
+        ``rephaseHoldTicks`` ticks per single support."""
         p = self.params
         if (p.rephase_hold_ticks == 0 or sample.phase != SINGLE
                 or sample.swing_tick != p.rephase_swing_tick
@@ -472,9 +472,9 @@ class WalkingEngine:
         support rows (the rest of this one and the coming ones) move along their support
         foot's lateral axis by the capture point's sideways deviation (robot frame, times
         the gain), each kept inside its foot less ``zmpFootMargin``; double supports stay
-        as planned. The preview controller
-        then itself plans the CoM against the foot's edge (the plan's ZMP, not its CoM
-        state, moves), and the coming steps give way as their landings do."""
+        as planned. The preview controller then itself plans the CoM against the foot's
+        edge (the plan's ZMP, not its CoM state, moves), and the coming steps give way as
+        their landings do."""
         preview = self.pattern.preview_zmp()
         p = self.params
         shift = p.ankle_strategy_gain * self._deviation_robot[1]
