@@ -69,6 +69,8 @@ class SceneSnapshot(Struct, frozen=True):
     robots: list[SceneRobot]  # every other robot on the field
     head_pitch_rad: float = 0.0  # positive looks down, as the Nao joint
     torso_height_mm: float = 320.0  # torso centre above the ground (kinematic standing height)
+    field_features_visible: bool = True  # False (scenario tests): lines, crossings, circle,
+    # penalty marks and goal posts are not perceived, only the ball and robots
 
 
 class SensorFrame(Struct, frozen=True):
@@ -87,6 +89,7 @@ class SensorFrame(Struct, frozen=True):
     fsr_left_kg: list[float] = []  # front-left, front-right, rear-left, rear-right (kg-force)
     fsr_right_kg: list[float] = []
     chest_button_presses: int = 0  # presses since the last frame
+    mirror_belief: bool = False  # scenario tests: mirror the pose belief (cognition ticks)
 
 
 # --------------------------------------------------------------------------- robot -> world
@@ -115,6 +118,12 @@ class RobotBeliefs(Struct, frozen=True):
     ball_age_ms: int  # sim ms since the ball was last seen, -1 never
     role: str | None  # None until a role provider exists
     game_state: str
+    pose_covariance: tuple[float, float, float, float, float, float] = (0.0,) * 6  # xx, xy,
+    # xt, yy, yt, tt (mm^2, mm*rad, rad^2)
+    hypotheses: list[tuple[float, float, float, float]] = []  # x mm, y mm, theta rad, weight
+    team_ball_field_mm: tuple[float, float] | None = None
+    team_ball_age_ms: int = -1
+    robots: list[tuple[float, float, int]] = []  # tracked robots: x mm, y mm, team (0 unknown)
 
 
 class RobotAnswer(Struct, frozen=True):
@@ -212,6 +221,28 @@ class PressChestButton(Struct, tag=True, frozen=True):
     player: int
 
 
+class PlaceScene(Struct, tag=True, frozen=True):
+    """Teleport robots and place the ball in the same tick (scenario set-ups)."""
+
+    robots: list[TeleportRobot]
+    ball: PlaceBall | None = None
+
+
+class SetFieldFeatures(Struct, tag=True, frozen=True):
+    """Switch a robot's field-feature percepts on or off (off: it sees only ball and robots)."""
+
+    team: int
+    player: int
+    visible: bool
+
+
+class MirrorBelief(Struct, tag=True, frozen=True):
+    """Ask a robot to mirror its pose belief through the field centre (symmetry tests)."""
+
+    team: int
+    player: int
+
+
 class Pause(Struct, tag=True, frozen=True):
     pass
 
@@ -251,7 +282,8 @@ class QueryState(Struct, tag=True, frozen=True):
 
 
 ControlRequest = (
-    TeleportRobot | PlaceBall | PushRobot | PressChestButton | Pause | Resume | Step | SetChannel | ChannelChange
+    TeleportRobot | PlaceBall | PlaceScene | SetFieldFeatures | MirrorBelief | PushRobot
+    | PressChestButton | Pause | Resume | Step | SetChannel | ChannelChange
     | ParticipantDown | StopMatch | QueryState | SetGameState | GcCommand
 )
 

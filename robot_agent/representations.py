@@ -20,6 +20,7 @@ from match_runtime.messages import KickRequest, Pose2D, TeamMessageDelivery
 
 Vec2 = tuple[float, float]
 Cov2 = tuple[float, float, float]  # xx, xy, yy of a 2D covariance (mm^2)
+Cov3 = tuple[float, float, float, float, float, float]  # xx, xy, xt, yy, yt, tt of (x, y, theta)
 
 ZERO_POSE = Pose2D(0.0, 0.0, 0.0)
 
@@ -100,6 +101,39 @@ class RobotPercept(Representation):
 
 class RobotPercepts(Representation):
     robots: tuple[RobotPercept, ...] = ()
+
+
+class FieldLineSegment(Representation):
+    """A straight piece of a field line (its centre line), end points in the robot frame."""
+
+    start_robot_mm: Vec2
+    end_robot_mm: Vec2
+
+
+class FieldLinePercepts(Representation):
+    lines: tuple[FieldLineSegment, ...] = ()
+
+
+class CenterCirclePercept(Representation):
+    """The centre circle's centre; ``orientation_robot_rad`` is the direction of the
+    halfway line through it (modulo pi) when that line was seen, else None."""
+
+    position_robot_mm: Vec2
+    covariance_robot_mm2: Cov2
+    orientation_robot_rad: float | None = None
+
+
+class CenterCirclePercepts(Representation):
+    circle: CenterCirclePercept | None = None  # None: not seen this frame
+
+
+class PenaltyMarkPercept(Representation):
+    position_robot_mm: Vec2
+    covariance_robot_mm2: Cov2
+
+
+class PenaltyMarkPercepts(Representation):
+    mark: PenaltyMarkPercept | None = None  # None: not seen this frame
 
 
 # --------------------------------------------------------------------------- motion
@@ -197,11 +231,29 @@ class GameState(Representation):
 
 
 class RobotPose(Representation):
+    """The self-locator's best pose hypothesis (field frame) and how far to trust it."""
+
     pose_field: Pose2D = ZERO_POSE
     std_x_mm: float = 0.0
     std_y_mm: float = 0.0
     std_theta_rad: float = 0.0
-    quality: float = 0.0  # 0 lost .. 1 certain
+    covariance_field: Cov3 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # mm^2, mm*rad, rad^2
+    quality: float = 0.0  # validity: 0 lost .. 1 certain (spread and recent fit)
+    hypotheses: int = 0  # pose hypotheses the self-locator tracks
+    symmetry_confidence: float = 0.0  # 0 unknown .. 1 the half of the field is certain
+
+
+class PoseHypothesis(Representation):
+    pose_field: Pose2D
+    covariance_field: Cov3  # mm^2, mm*rad, rad^2
+    weight: float  # normalized over all hypotheses
+    validity: float  # recent fit of the percepts, 0 .. 1
+
+
+class PoseHypotheses(Representation):
+    """Every hypothesis of the self-locator, best first (debug output and dashboards)."""
+
+    hypotheses: tuple[PoseHypothesis, ...] = ()
 
 
 class BallModel(Representation):
@@ -212,8 +264,13 @@ class BallModel(Representation):
     covariance_robot_mm2: Cov2 = (0.0, 0.0, 0.0)
     position_field_mm: Vec2 = (0.0, 0.0)
     velocity_field_mmps: Vec2 = (0.0, 0.0)
+    covariance_field_mm2: Cov2 = (0.0, 0.0, 0.0)
     age_ms: int = -1  # sim ms since the ball was last seen, -1 never
     seen_this_frame: bool = False
+    lost: bool = True  # not seen for longer than the model's lost time (or never)
+    after_preview_robot_mm: Vec2 = (0.0, 0.0)  # the ball rolled on to the after-preview
+    # time, in the robot frame the robot will have then (MotionEngineState.after_preview_robot)
+    end_position_field_mm: Vec2 = (0.0, 0.0)  # where it comes to rest (rolling deceleration)
 
     @property
     def known(self) -> bool:
@@ -233,6 +290,17 @@ class Teammate(Representation):
     ball_age_ms: int  # at sending, -1 never seen
     fallen: bool
     role: int  # team-internal role code (behaviour's ROLE_CODES), 0 none
+    observations: tuple[ObservedRobot, ...] = ()  # robots the teammate saw (its robot map)
+
+
+class ObservedRobot(Representation):
+    """A robot a teammate reported; ages at the teammate's sending time."""
+
+    position_field_mm: Vec2
+    std_mm: float
+    age_ms: int
+    team: int  # match team 1 or 2, 0 unknown
+    fallen: bool = False
 
 
 class TeammateData(Representation):
@@ -246,3 +314,62 @@ class TeamMessageOutput(Representation):
 
 class GcReturnOutput(Representation):
     payload: bytes | None = None  # RoboCupGameControlReturnData to send on this cycle
+
+
+class TrackedRobot(Representation):
+    """One robot of a robot map: field frame, with its uncertainty and age."""
+
+    position_field_mm: Vec2
+    velocity_field_mmps: Vec2
+    covariance_field_mm2: Cov2
+    team: int  # match team 1 or 2 from the jersey, 0 not seen well enough
+    fallen: bool
+    age_ms: int  # sim ms since last observed
+    teammate_player: int = 0  # a teammate's player number when the entry is its own report
+
+
+class RobotMap(Representation):
+    """Robots this robot tracks from its own robot percepts (not itself)."""
+
+    robots: tuple[TrackedRobot, ...] = ()
+
+
+class TeamRobotMap(Representation):
+    """The team's picture of the robots: the own map, the teammates' own poses and their
+    observations, merged (not this robot itself)."""
+
+    robots: tuple[TrackedRobot, ...] = ()
+
+
+class TeammatesBall(Representation):
+    """The ball as the teammates report it (not this robot), fused and predicted to now.
+
+    ``age_ms`` -1: no teammate has a usable ball. Field frame; the cluster's weight sums
+    the senders' weights (age and pose quality)."""
+
+    position_field_mm: Vec2 = (0.0, 0.0)
+    velocity_field_mmps: Vec2 = (0.0, 0.0)
+    covariance_field_mm2: Cov2 = (0.0, 0.0, 0.0)
+    age_ms: int = -1  # of the freshest ball in the winning cluster, at this robot's time
+    weight: float = 0.0
+    contributors: tuple[int, ...] = ()  # player numbers in the winning cluster
+
+
+class TeamBallModel(Representation):
+    """The team ball: the own ball and the teammates' balls fused (field frame).
+
+    ``age_ms`` -1: nobody in the team knows the ball."""
+
+    position_field_mm: Vec2 = (0.0, 0.0)
+    velocity_field_mmps: Vec2 = (0.0, 0.0)
+    covariance_field_mm2: Cov2 = (0.0, 0.0, 0.0)
+    age_ms: int = -1
+    contributors: tuple[int, ...] = ()  # player numbers (this robot included when it counted)
+    own_ball_agrees: bool = True  # the own ball is in the winning cluster (or unknown)
+
+
+class HarnessRequests(Representation):
+    """What a scenario test asked this robot's simulated hardware to do this cognition
+    frame (the world relays it in the SensorFrame); never set in a real match."""
+
+    mirror_belief: bool = False  # mirror the pose belief through the field's centre

@@ -47,7 +47,8 @@ from robot_agent.vision.ground_truth import (
     frame_truth,
     robot_to_field,
 )
-from robot_agent.vision.percepts import FieldLinePercepts, VisionPercepts
+from robot_agent.representations import FieldLinePercepts
+from robot_agent.vision.percepts import VisionPercepts
 from robot_agent.vision.pipeline import ClassifierName, VisionPipeline
 
 BANDS_MM = ((0.0, 1000.0), (1000.0, 2000.0), (2000.0, 3000.0), (3000.0, 5000.0),

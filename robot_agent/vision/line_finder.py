@@ -57,7 +57,7 @@ from robot_agent.vision import line_kernels as kernels
 from robot_agent.vision.camera_matrix import ground_covariance_robot_mm2
 from robot_agent.vision.color_classifier import FIELD as FIELD_CLASS
 from robot_agent.vision.color_classifier import OTHER, WHITE
-from robot_agent.vision.percepts import (
+from robot_agent.representations import (
     CenterCirclePercept,
     CenterCirclePercepts,
     FieldLinePercepts,

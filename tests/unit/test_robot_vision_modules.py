@@ -27,7 +27,8 @@ from robot_agent.modules.perception.vision_percept_provider import (
     merge_percepts,
 )
 from robot_agent.representations import BallPercept, BallPercepts
-from robot_agent.vision.percepts import CenterCirclePercept, CenterCirclePercepts, VisionPercepts
+from robot_agent.representations import CenterCirclePercept, CenterCirclePercepts
+from robot_agent.vision.percepts import VisionPercepts
 from world_sim.sensors import joint_truth_from_command
 
 HEAD_PITCH_RAD = 0.3

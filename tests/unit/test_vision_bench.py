@@ -22,7 +22,7 @@ from robot_agent.vision.bench import (
 )
 from robot_agent.representations import BallPercept
 from robot_agent.vision.ground_truth import SeenObject
-from robot_agent.vision.percepts import FieldLinePercepts, FieldLineSegment
+from robot_agent.representations import FieldLinePercepts, FieldLineSegment
 
 INTRINSICS = CameraIntrinsics.from_opening_angles(320, 240)
 

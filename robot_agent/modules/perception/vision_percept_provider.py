@@ -16,16 +16,14 @@ from robot_agent.framework import Inputs, Module, ModuleContext
 from robot_agent.hardware.camera_hardware import CameraImages
 from robot_agent.representations import (
     BallPercepts,
-    GoalPostPercepts,
-    LineCrossingPercepts,
-    RobotPercepts,
-)
-from robot_agent.vision.percepts import (
     CenterCirclePercepts,
     FieldLinePercepts,
+    GoalPostPercepts,
+    LineCrossingPercepts,
     PenaltyMarkPercepts,
-    VisionPercepts,
+    RobotPercepts,
 )
+from robot_agent.vision.percepts import VisionPercepts
 from robot_agent.vision.pipeline import (
     ClassifierName,
     VisionParameters,
