@@ -22,9 +22,12 @@ Model
 * Robots: one skeleton each, a box on a planar joint (x, y, yaw in the field frame;
   always upright, a small clearance above the ground so it never touches it). The joint is
   a DART velocity servo with force and torque limits (``robot_push_*_limit``): each tick
-  the commanded torso displacement becomes a constant field-frame velocity, which the
-  servo tracks unless a contact (ball, post, net, another robot) resists with more than
-  the limit. So a robot pushes the ball, is stopped by posts and nets, two robots walking
+  the commanded torso displacement, perturbed by the robot's odometry slip
+  (``world_sim.odometry_slip``, ``PhysicsParams.odometry_slip``: scale errors, noise and a
+  heading drift, so the robot's odometry of its plan is not the truth; off by default,
+  on in matches), becomes a constant
+  field-frame velocity, which the servo tracks unless a contact (ball, post, net, another
+  robot) resists with more than the limit. Teleports bypass the slip. So a robot pushes the ball, is stopped by posts and nets, two robots walking
   head-on stall, and a robot walking into a standing one pushes it (at about half speed).
   Robot contacts are frictionless by default (robots slide along each other and along
   posts; it also keeps DART's contact problems small).
@@ -105,6 +108,7 @@ from match_runtime.field import FIELD, FieldDimensions
 from match_runtime.messages import MotionOutput, Pose2D, RobotTruth, Vec3
 from world_sim.dynamic_robot import COLLISION_DETECTORS, DynamicNao, DynamicParams, DynamicWorld
 from world_sim.nao_model import JOINT_NAMES, STAND_POSE
+from world_sim.odometry_slip import OdometrySlip, OdometrySlipParams
 from world_sim.sensors import KinematicSensorModel, RobotSensorReadings, SensorParams
 
 MM_PER_M = 1000.0
@@ -155,6 +159,10 @@ class PhysicsParams:
     robot_push_torque_limit_nm: float = 20.0  # servo torque limit of the yaw motion
     robot_restitution: float = 0.2
     robot_friction: float = 0.0  # frictionless: robots slide along each other and posts (and it is cheaper)
+    # how the executed displacement departs from the plan (world_sim.odometry_slip). Off
+    # here (the body follows the plan exactly); matches (world_sim.server) use the defaults
+    # of OdometrySlipParams, the DART Nao's slip.
+    odometry_slip: OdometrySlipParams = dataclass_field(default_factory=OdometrySlipParams.off)
     # --- falls (kinematic fidelity: a rigid body cannot tip, so falls are decided here)
     fall_impulse_ns: float = 1.5  # a push of at least this impulse knocks the robot over
     fall_collision_speed_mps: float = 0.45  # closing speed at first contact that fells the slower robot
@@ -234,7 +242,7 @@ def _isometry(translation_m: tuple[float, float, float], rotation: np.ndarray | 
 
 class _Robot:
     __slots__ = ("key", "joint", "body", "active", "command", "servo", "fallen_s", "fall_direction",
-                 "walking", "sensor_model", "nao", "own_joints", "kick_requested")
+                 "walking", "sensor_model", "slip", "nao", "own_joints", "kick_requested")
 
     def __init__(self, key: RobotKey, joint=None, body=None, nao: DynamicNao | None = None) -> None:
         self.key = key
@@ -249,6 +257,7 @@ class _Robot:
         self.servo = (0.0, 0.0, 0.0)  # velocity command now in the joint (x, y in m/s; yaw rad/s)
         self.walking = False  # kinematic: the executed command moved the robot (gait clock)
         self.sensor_model: KinematicSensorModel | None = None
+        self.slip: OdometrySlip | None = None  # kinematic: plan -> executed displacement
         self.own_joints = False  # dynamic: the last command carried joint targets
         self.kick_requested = False  # dynamic: this tick's command carried a kick
 
@@ -332,6 +341,7 @@ class PhysicsWorld:
                 robot = self._build_robot(key)
                 robot.sensor_model = KinematicSensorModel(p.sensors, np.random.default_rng(child),
                                                           p.robot_mass_kg, p.gravity_mps2)
+                robot.slip = OdometrySlip(p.odometry_slip, seed, *key)
                 self._robots[key] = robot
         self._robot_list = list(self._robots.values())
         for index, key in enumerate(self._robots):
@@ -569,14 +579,15 @@ class PhysicsWorld:
                 robot.walking = False
             else:
                 x, y, theta = robot.joint.getPositions()
-                delta = command.torso_delta_robot
+                planned = command.torso_delta_robot
+                delta = robot.slip.perturb(planned, tick_s)
                 cos_t, sin_t = math.cos(theta), math.sin(theta)
                 # Pose composition: the displacement is in the robot frame at tick start.
                 servo = ((cos_t * delta.x_mm - sin_t * delta.y_mm) / MM_PER_M / tick_s,
                          (sin_t * delta.x_mm + cos_t * delta.y_mm) / MM_PER_M / tick_s,
                          delta.theta_rad / tick_s)
-                robot.walking = (math.hypot(delta.x_mm, delta.y_mm) >= walk_speed
-                                 or abs(delta.theta_rad) >= walk_turn)
+                robot.walking = (math.hypot(planned.x_mm, planned.y_mm) >= walk_speed
+                                 or abs(planned.theta_rad) >= walk_turn)
                 if command.kick is not None and self._try_kick(x, y, theta, command.kick):
                     kicks.append(robot.key)
                     touches[robot.key] = None
