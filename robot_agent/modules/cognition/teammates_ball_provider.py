@@ -1,0 +1,32 @@
+"""TeammatesBallProvider: the ball as the teammates report it, fused (team_ball.py).
+
+Only the teammates' balls, never the own one and never the own pose: the self-locator
+reads it to resolve the field's symmetry and for its cooperative step, so it must not
+depend on RobotPose.
+"""
+
+from __future__ import annotations
+
+from robot_agent.framework import Inputs, Module
+from robot_agent.modules.cognition.team_ball import TeamBallParameters, fuse, teammate_balls
+from robot_agent.representations import FrameInfo, TeammateData, TeammatesBall
+
+_UNKNOWN = TeammatesBall()
+
+
+class TeammatesBallProvider(Module):
+    REQUIRES = (TeammateData, FrameInfo)
+    PROVIDES = (TeammatesBall,)
+    Parameters = TeamBallParameters
+
+    def provide(self, inputs: Inputs) -> TeammatesBall:
+        now = inputs[FrameInfo].time_ms
+        fused = fuse(teammate_balls(inputs[TeammateData].teammates, now, self.params),
+                     self.params.cluster_radius_mm)
+        if fused is None:
+            return _UNKNOWN
+        return TeammatesBall(position_field_mm=fused.position_field_mm,
+                             velocity_field_mmps=fused.velocity_field_mmps,
+                             covariance_field_mm2=fused.covariance_field_mm2,
+                             age_ms=fused.age_ms, weight=fused.weight,
+                             contributors=fused.contributors)
