@@ -49,6 +49,8 @@ class BallCandidate(NamedTuple):
 
 
 class FusedBall(NamedTuple):
+    """The winning cluster; its fields are those of TeammatesBall."""
+
     position_field_mm: Vec2
     velocity_field_mmps: Vec2
     covariance_field_mm2: Cov2

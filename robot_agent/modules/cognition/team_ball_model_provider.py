@@ -35,10 +35,9 @@ class TeamBallModelProvider(Module):
         fused = fuse(candidates, self.params.cluster_radius_mm)
         if fused is None:
             return _UNKNOWN
-        return TeamBallModel(position_field_mm=fused.position_field_mm,
-                             velocity_field_mmps=fused.velocity_field_mmps,
-                             covariance_field_mm2=fused.covariance_field_mm2,
-                             age_ms=fused.age_ms, contributors=fused.contributors,
+        fields = fused._asdict()
+        del fields["weight"]
+        return TeamBallModel(**fields,
                              own_ball_agrees=own is None or own.player in fused.contributors)
 
     def _own(self, ball: BallModel, pose: RobotPose) -> BallCandidate | None:

@@ -23,10 +23,4 @@ class TeammatesBallProvider(Module):
         now = inputs[FrameInfo].time_ms
         fused = fuse(teammate_balls(inputs[TeammateData].teammates, now, self.params),
                      self.params.cluster_radius_mm)
-        if fused is None:
-            return _UNKNOWN
-        return TeammatesBall(position_field_mm=fused.position_field_mm,
-                             velocity_field_mmps=fused.velocity_field_mmps,
-                             covariance_field_mm2=fused.covariance_field_mm2,
-                             age_ms=fused.age_ms, weight=fused.weight,
-                             contributors=fused.contributors)
+        return _UNKNOWN if fused is None else TeammatesBall(**fused._asdict())
