@@ -1,212 +1,347 @@
-"""SelfLocator: a single-hypothesis unscented Kalman filter of the robot's field pose.
+"""SelfLocator: multi-hypothesis UKF self-localization (the Nao Devils' MultiUKFSelfLocator).
 
-State (x mm, y mm, theta rad) in the field frame, initialised from the known start pose
-(the sideline pose of this robot, or the ``start_pose_field`` parameter). Prediction from
-the robot's own odometry with noise growing with the motion; updates from goal-post and
-line-crossing percepts (relative positions in the robot frame), each associated with the
-known landmark of its kind nearest in Mahalanobis distance and gated, then folded in with
-one stacked update per cycle. Angles are wrapped
-at +-pi in the sigma-point residuals, means and state additions. On the return from a
-penalty the pose is reset to the nearer of the two re-entry poses on the touchlines.
-A UKF/particle localisation will replace this behind RobotPose.
+Each hypothesis is an unscented Kalman filter over the field pose (x mm, y mm, theta rad,
+pose_ukf). Every cognition frame:
+
+1. prediction from the robot's odometry, noise growing with the motion;
+2. per hypothesis, every percept is associated with the field feature it most likely is
+   (Mahalanobis distance, gated): crossings by kind, single goal posts, pairs of posts (left
+   and right, both goals tried), the penalty marks, line segments (both end points onto a
+   field line, point to line), the centre circle and the direction of the halfway line
+   through it; the associated ones update the filter in one stacked update;
+3. each hypothesis is scored by how well the frame's percepts fit (gated Mahalanobis, an
+   ungated percept costs the gate), with a forgetting factor, and its validity is the running
+   share of percepts it explains;
+4. the field's point symmetry: in Initial, Ready and Set the own half is preferred; the
+   teammates' ball (TeammatesBall) is compared with the own ball percept, and a mirrored twin
+   is spawned when only the mirror agrees; after a penalty the hypotheses restart on both
+   re-entry touchlines of the own half;
+5. the cooperative step (report 3.5.1): while no field feature has been seen for a moment,
+   the own ball percept updates the hypotheses with the teammates' ball as a landmark;
+6. when the best hypothesis is poor or contradicted (and at a low rate in any case) the
+   template generator proposes poses from recent percepts only; hypotheses that coincide are
+   merged, poor ones pruned.
+
+Provides the best hypothesis (with hysteresis) as RobotPose and all of them as PoseHypotheses.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
-from msgspec import Struct
+from msgspec import Struct, field
 
 from match_runtime.field import attack_direction, sideline_pose
 from match_runtime.messages import Pose2D
 from robot_agent.framework import Inputs, Module, ModuleContext
-from robot_agent.geometry import pose_delta, wrap_angle
+from robot_agent.geometry import pose_delta, to_parent, wrap_angle
+from robot_agent.modules.cognition import pose_ukf
+from robot_agent.modules.cognition.field_model import HALFWAY_LINE_DIRECTION_RAD, FieldModel
+from robot_agent.modules.cognition.pose_templates import (
+    CircleFeature,
+    LineFeature,
+    PointFeature,
+    PoseTemplateGenerator,
+    PoseTemplateParameters,
+)
 from robot_agent.representations import (
+    BallPercepts,
+    CenterCirclePercepts,
+    FallDownState,
+    FieldLinePercepts,
+    FrameInfo,
     GameState,
     GoalPostPercepts,
+    HarnessRequests,
     LineCrossingPercepts,
     Odometry,
+    PenaltyMarkPercepts,
+    PoseHypotheses,
+    PoseHypothesis,
     RobotPose,
+    TeammatesBall,
 )
 
 log = logging.getLogger(__name__)
+
+_OWN_HALF_STATES = frozenset(("initial", "ready", "set"))
+_RETURN_STEP_MM = 500.0  # the referee's spacing of re-entry spots along the touchline
 
 
 class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     start_pose_field: Pose2D | None = None  # None: sideline_pose(team, player)
     start_std_mm: float = 100.0
     start_std_rad: float = 0.1
-    process_std_mm: float = 2.0  # per cognition cycle, whatever the motion
+    # --- prediction: std per cognition frame
+    process_std_mm: float = 2.0
     process_std_rad: float = 0.002
-    odometry_translation_std_fraction: float = 0.1  # of the translation of the cycle
-    odometry_rotation_std_fraction: float = 0.1  # of the rotation of the cycle
-    odometry_rotation_std_rad_per_mm: float = 0.0002  # heading drift from translation
-    measurement_extra_std_mm: float = 20.0  # model error added to each percept's covariance
+    odometry_translation_std_fraction: float = 0.1  # of the frame's translation
+    odometry_rotation_std_fraction: float = 0.15  # of the frame's rotation (feet slip in yaw)
+    odometry_rotation_std_rad_per_mm: float = 0.0003  # heading drift from translation
+    # --- measurements
+    measurement_extra_std_mm: float = 20.0  # model error added to each point percept
+    line_std_mm: float = 30.0  # a line end point off its field line: std = this ...
+    line_std_fraction: float = 0.04  # ... plus this fraction of its distance
+    line_min_length_mm: float = 200.0
+    line_overlap_margin_mm: float = 300.0
+    circle_orientation_std_rad: float = 0.1
     association_gate_chi2: float = 9.21  # 2 dof, 99 %
-    max_updates_per_cycle: int = 8
-    sigma_alpha: float = 1.0  # Merwe scaled sigma points
-    sigma_beta: float = 2.0
-    sigma_kappa: float = 0.0
+    max_point_updates: int = 8
+    max_line_updates: int = 6
+    # --- scoring
+    score_forgetting: float = 0.95  # per frame: evidence of about 20 frames counts
+    validity_rate: float = 0.1  # running share of explained percepts: weight of a frame
+    switch_margin: float = 2.0  # another hypothesis must score this much better to be best
+    own_half_penalty: float = 3.0  # per frame, in Initial/Ready/Set, for the opponent half
+    own_half_margin_mm: float = 500.0
+    ball_score_weight: float = 1.0  # the teammates' ball against the own ball percept
+    ball_gate_chi2: float = 9.21
+    teammates_ball_max_age_ms: int = 3000
+    teammates_ball_min_weight: float = 0.2
+    cooperative_after_ms: int = 1000  # without field features this long: ball updates the pose
+    ball_extra_std_mm: float = 150.0  # added to the teammates' ball in the cooperative step
+    # --- hypotheses
+    max_hypotheses: int = 6
+    prune_margin: float = 20.0  # dropped when this far below the best score
+    merge_mm: float = 250.0
+    merge_rad: float = 0.25
+    spawn_validity: float = 0.5  # templates while the best hypothesis explains less
+    spawn_interval_ms: int = 2000  # and at this interval in any case
+    spawn_lost_interval_ms: int = 300  # while poor or contradicted
+    spawn_handicap: float = 3.0  # a new hypothesis starts this far below the best score
+    spawn_std_mm: float = 200.0
+    spawn_std_rad: float = 0.15
+    percept_buffer_ms: int = 1500  # templates use percepts this recent
+    # --- validity output
     quality_zero_std_mm: float = 500.0  # position std at which quality reaches 0
     quality_zero_std_rad: float = 0.5
+    symmetry_memory_ms: int = 30000  # symmetry confidence fades over this time
+    # --- penalties and falls
     reset_on_unpenalize: bool = True
-    unpenalized_distance_from_goal_line_mm: float = 1300.0  # re-entry at the penalty mark
-    unpenalized_std_mm: float = 300.0
-    unpenalized_std_rad: float = 0.2
+    return_std_along_mm: float = 700.0  # re-entry spot along the touchline: unknown
+    return_std_across_mm: float = 150.0
+    return_std_rad: float = 0.25
+    fall_std_rad: float = 0.3  # heading uncertainty added when the robot fell
+    templates: PoseTemplateParameters = field(default_factory=PoseTemplateParameters)
 
     def __post_init__(self) -> None:
         for name in ("start_std_mm", "start_std_rad", "quality_zero_std_mm",
-                     "quality_zero_std_rad", "association_gate_chi2", "unpenalized_std_mm",
-                     "unpenalized_std_rad", "sigma_alpha"):
+                     "quality_zero_std_rad", "association_gate_chi2", "ball_gate_chi2",
+                     "line_std_mm", "circle_orientation_std_rad", "spawn_std_mm",
+                     "spawn_std_rad", "return_std_along_mm", "return_std_across_mm",
+                     "return_std_rad", "merge_mm", "merge_rad"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0")
-        if self.max_updates_per_cycle < 0:
-            raise ValueError("max_updates_per_cycle must be >= 0")
+        if not 0.0 < self.score_forgetting <= 1.0 or not 0.0 < self.validity_rate <= 1.0:
+            raise ValueError("score_forgetting and validity_rate must be within (0, 1]")
+        if self.max_hypotheses < 1:
+            raise ValueError("max_hypotheses must be >= 1")
+        for name in ("max_point_updates", "max_line_updates", "percept_buffer_ms",
+                     "spawn_interval_ms", "spawn_lost_interval_ms", "cooperative_after_ms"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0")
 
 
-def _upper_cholesky(P: np.ndarray) -> np.ndarray:
-    """Upper Cholesky factor U (U.T @ U = P), as filterpy expects; numpy's is cheaper."""
-    return np.linalg.cholesky(P).T
+@dataclass
+class Hypothesis:
+    x: np.ndarray  # (3,) x mm, y mm, theta rad
+    P: np.ndarray  # (3, 3)
+    score: float
+    validity: float
 
 
-def _residual_x(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    y = np.subtract(a, b)
-    y[2] = wrap_angle(y[2])
-    return y
+@dataclass(frozen=True)
+class _Percepts:
+    """One frame's percepts in the robot frame."""
+
+    points: list[tuple[str, np.ndarray, np.ndarray]]  # kind, position, covariance
+    post_pair: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None  # left z, R, right z, R
+    lines: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # start, end, per-end variance (2,)
+    circle_orientation: float | None
+    balls: list[tuple[np.ndarray, np.ndarray]]
+
+    @property
+    def feature_count(self) -> int:
+        return (len(self.points) + (2 if self.post_pair is not None else 0) + len(self.lines))
 
 
-def _state_add(x: np.ndarray, dx: np.ndarray) -> np.ndarray:
-    y = np.add(x, dx)
-    y[2] = wrap_angle(y[2])
-    return y
+class _Measurements:
+    """The associated measurements of one hypothesis, stacked for one UKF update."""
+
+    def __init__(self) -> None:
+        self.landmarks: list[np.ndarray] = []  # point landmarks (field)
+        self.point_z: list[np.ndarray] = []
+        self.point_R: list[np.ndarray] = []
+        self.line_points: list[np.ndarray] = []  # robot-frame end points on field lines
+        self.line_normal: list[np.ndarray] = []
+        self.line_offset: list[float] = []
+        self.line_var: list[float] = []
+        self.orientation: float | None = None
+        self.orientation_var = 0.0
+
+    def empty(self) -> bool:
+        return not self.landmarks and not self.line_points and self.orientation is None
+
+    def stacked(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        z = np.concatenate([*self.point_z, np.zeros(len(self.line_points)),
+                            [self.orientation] if self.orientation is not None else []])
+        m = len(z)
+        R = np.zeros((m, m))
+        for i, cov in enumerate(self.point_R):
+            R[2 * i:2 * i + 2, 2 * i:2 * i + 2] = cov
+        k = 2 * len(self.point_R)
+        for j, var in enumerate(self.line_var):
+            R[k + j, k + j] = var
+        periods = np.zeros(m)
+        if self.orientation is not None:
+            R[-1, -1] = self.orientation_var
+            periods[-1] = math.pi
+        return z, R, periods
+
+    def observe(self, sigmas: np.ndarray) -> np.ndarray:
+        """Predicted measurements (7, m) of the sigma points."""
+        c, s = np.cos(sigmas[:, 2]), np.sin(sigmas[:, 2])
+        parts = []
+        if self.landmarks:
+            L = np.array(self.landmarks)  # (k, 2)
+            dx = L[None, :, 0] - sigmas[:, None, 0]
+            dy = L[None, :, 1] - sigmas[:, None, 1]
+            rel = np.empty((len(sigmas), 2 * len(L)))
+            rel[:, 0::2] = c[:, None] * dx + s[:, None] * dy
+            rel[:, 1::2] = -s[:, None] * dx + c[:, None] * dy
+            parts.append(rel)
+        if self.line_points:
+            q = np.array(self.line_points)  # (k, 2)
+            n = np.array(self.line_normal)
+            fx = sigmas[:, None, 0] + c[:, None] * q[None, :, 0] - s[:, None] * q[None, :, 1]
+            fy = sigmas[:, None, 1] + s[:, None] * q[None, :, 0] + c[:, None] * q[None, :, 1]
+            parts.append(fx * n[None, :, 0] + fy * n[None, :, 1] - np.array(self.line_offset))
+        if self.orientation is not None:
+            parts.append(pose_ukf.wrap(HALFWAY_LINE_DIRECTION_RAD - sigmas[:, 2:3], math.pi))
+        return np.concatenate(parts, axis=1)
 
 
-def _state_mean(sigmas: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    x = np.empty(3)
-    x[0] = np.dot(sigmas[:, 0], weights)
-    x[1] = np.dot(sigmas[:, 1], weights)
-    x[2] = math.atan2(np.dot(np.sin(sigmas[:, 2]), weights), np.dot(np.cos(sigmas[:, 2]), weights))
-    return x
+def _cov(c: tuple[float, float, float], extra_var: float = 0.0) -> np.ndarray:
+    return np.array([[c[0] + extra_var, c[1]], [c[1], c[2] + extra_var]])
 
 
-def _move(x: np.ndarray, dt: float, delta: tuple[float, float, float]) -> np.ndarray:
+def _to_field(x: np.ndarray, q: np.ndarray) -> np.ndarray:
     c, s = math.cos(x[2]), math.sin(x[2])
-    dx, dy, dtheta = delta
-    return np.array([x[0] + c * dx - s * dy, x[1] + s * dx + c * dy, wrap_angle(x[2] + dtheta)])
+    return np.array([x[0] + c * q[0] - s * q[1], x[1] + s * q[0] + c * q[1]])
 
 
-def _observe(x: np.ndarray, landmark: tuple[float, float]) -> np.ndarray:
-    c, s = math.cos(x[2]), math.sin(x[2])
-    dx, dy = landmark[0] - x[0], landmark[1] - x[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy])
+def _mirrored(x: np.ndarray) -> np.ndarray:
+    return np.array([-x[0], -x[1], wrap_angle(x[2] + math.pi)])
 
 
-def _observe_all(x: np.ndarray, landmarks: np.ndarray) -> np.ndarray:
-    """Every landmark in the robot frame of pose ``x``, stacked (x0, y0, x1, y1, ...)."""
-    c, s = math.cos(x[2]), math.sin(x[2])
-    d = landmarks - x[:2]
-    out = np.empty(2 * len(landmarks))
-    out[0::2] = c * d[:, 0] + s * d[:, 1]
-    out[1::2] = -s * d[:, 0] + c * d[:, 1]
-    return out
-
-
-def _covariance(cov: tuple[float, float, float], extra_std: float) -> np.ndarray:
-    extra = extra_std * extra_std
-    return np.array([[cov[0] + extra, cov[1]], [cov[1], cov[2] + extra]])
+def _cov3(P: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    return (float(P[0, 0]), float(P[0, 1]), float(P[0, 2]), float(P[1, 1]), float(P[1, 2]),
+            float(P[2, 2]))
 
 
 class SelfLocator(Module):
-    REQUIRES = (Odometry, GoalPostPercepts, LineCrossingPercepts, GameState)
-    PROVIDES = (RobotPose,)
+    REQUIRES = (Odometry, FrameInfo, GameState, FallDownState, GoalPostPercepts,
+                LineCrossingPercepts, FieldLinePercepts, CenterCirclePercepts, PenaltyMarkPercepts,
+                BallPercepts, TeammatesBall, HarnessRequests)
+    PROVIDES = (RobotPose, PoseHypotheses)
     Parameters = SelfLocatorParameters
-    DEBUG_OUTPUTS = ("associations",)
+    DEBUG_OUTPUTS = ("associations", "templates")
 
     def __init__(self, params: SelfLocatorParameters, context: ModuleContext) -> None:
         super().__init__(params, context)
-        field = context.field
-        posts = {side: field.goal_post_centres(side) for side in (1, -1)}
-        self._goals = [posts[1], posts[-1]]  # each (post, post)
-        self._posts = np.array([p for pair in self._goals for p in pair])
-        crossings = field.line_crossings()
-        self._crossings = {kind: np.array([(x, y) for x, y, k in crossings if k == kind]).reshape(-1, 2)
-                           for kind in ("L", "T", "X")}
-        points = MerweScaledSigmaPoints(3, alpha=params.sigma_alpha, beta=params.sigma_beta,
-                                        kappa=params.sigma_kappa, subtract=_residual_x,
-                                        sqrt_method=_upper_cholesky)
-        self.ukf = UnscentedKalmanFilter(dim_x=3, dim_z=2, dt=0.0, hx=_observe_all, fx=_move,
-                                         points=points, x_mean_fn=_state_mean,
-                                         residual_x=_residual_x, state_add=_state_add)
-        start = params.start_pose_field or sideline_pose(context.team, context.player, field)
-        self.reset(start, params.start_std_mm, params.start_std_rad)
+        self.model = FieldModel(context.field)
+        self.templates = PoseTemplateGenerator(params.templates, self.model)
+        self.weights = pose_ukf.SigmaWeights.merwe()
+        start = params.start_pose_field or sideline_pose(context.team, context.player, context.field)
+        self.hypotheses: list[Hypothesis] = []
+        self.best = 0
+        self._reset([np.array([start.x_mm, start.y_mm, start.theta_rad])],
+                    np.diag([params.start_std_mm ** 2, params.start_std_mm ** 2,
+                             params.start_std_rad ** 2]))
         self._last_odometry: Pose2D | None = None
         self._was_penalized = False
+        self._was_fallen = False
+        self._last_feature_ms = 0
+        self._last_spawn_ms = -10 ** 9
+        self._symmetry_ms: int | None = None
+        self._buffer: deque[tuple[int, str, tuple[float, float], Pose2D]] = deque()
+        self._line_buffer: deque[tuple[int, LineFeature, Pose2D]] = deque()
+        self._circle_buffer: deque[tuple[int, CircleFeature, Pose2D]] = deque()
         self._repaired = 0
+        self._associations: list = []
 
-    def _repair(self) -> None:
-        """Make P symmetric positive definite again (eigenvalues floored)."""
-        P = (self.ukf.P + self.ukf.P.T) / 2.0
-        values, vectors = np.linalg.eigh(P)
-        self.ukf.P = (vectors @ np.diag(np.maximum(values, 1e-6)) @ vectors.T
-                      + np.diag([1.0, 1.0, 1e-6]))  # mm^2, mm^2, rad^2
-        if not np.all(np.isfinite(self.ukf.x)):
-            start = self.params.start_pose_field or sideline_pose(self.context.team,
-                                                                  self.context.player)
-            self.reset(start, self.params.start_std_mm, self.params.start_std_rad)
-
-    def reset(self, pose: Pose2D, std_mm: float, std_rad: float) -> None:
-        self.ukf.x = np.array([pose.x_mm, pose.y_mm, wrap_angle(pose.theta_rad)])
-        self.ukf.P = np.diag([std_mm ** 2, std_mm ** 2, std_rad ** 2])
-
-    def provide(self, inputs: Inputs) -> RobotPose:
-        self._handle_penalty(inputs[GameState])
-        measurements = []
+    # ----------------------------------------------------------------------- frame
+    def provide(self, inputs: Inputs) -> tuple[RobotPose, PoseHypotheses]:
+        now = inputs[FrameInfo].time_ms
+        game = inputs[GameState]
+        odometry = inputs[Odometry].pose_odometry
+        if inputs[HarnessRequests].mirror_belief:
+            for h in self.hypotheses:
+                h.x = _mirrored(h.x)
+        self._handle_penalty(game)
+        self._handle_fall(inputs[FallDownState].fallen)
         try:
-            self._predict(inputs[Odometry].pose_odometry)
-            measurements = self._associate(inputs[GoalPostPercepts], inputs[LineCrossingPercepts])
-            used = measurements[: self.params.max_updates_per_cycle]
-            if used:
-                self._update(used)
-        except np.linalg.LinAlgError:  # a covariance that lost definiteness: repair, go on
+            self._predict(odometry)
+            if not game.penalized and not inputs[FallDownState].fallen:
+                percepts = self._percepts(inputs)
+                self._remember(percepts, inputs, now, odometry)
+                teammates_ball = self._teammates_ball(inputs[TeammatesBall])
+                self._correct(percepts, teammates_ball, game, now)
+                self._spawn(percepts, teammates_ball, now, odometry)
+            self._merge_and_prune()
+        except np.linalg.LinAlgError:  # a covariance lost definiteness: repair, go on
             if not self._repaired:
                 log.warning("player %d.%d: self-locator covariance repaired",
                             self.context.team, self.context.player)
             self._repaired += 1
-            self._repair()
+            floor = np.array([1.0, 1.0, 1e-6])
+            for h in self.hypotheses:
+                h.P = pose_ukf.repaired(h.P, floor)
         if self.debug_requested("associations"):
-            self.debug("associations", [(tuple(z), landmark) for z, _, landmark in measurements])
-        return self._pose()
+            self.debug("associations", self._associations)
+        return self._outputs(now)
 
-    # ----------------------------------------------------------------------- steps
-    def _update(self, measurements) -> None:
-        """One update with every associated percept stacked (independent noise)."""
-        ukf = self.ukf
-        count = len(measurements)
-        z = np.concatenate([m[0] for m in measurements])
-        R = np.zeros((2 * count, 2 * count))
-        for i, (_, cov, _) in enumerate(measurements):
-            R[2 * i:2 * i + 2, 2 * i:2 * i + 2] = cov
-        landmarks = np.array([m[2] for m in measurements])
-        # Sigma points around the current estimate (the predict's may be stale after a reset).
-        ukf.sigmas_f = ukf.points_fn.sigma_points(ukf.x, ukf.P)
-        ukf.update(z, R=R, hx=_observe_all, landmarks=landmarks)
-        ukf.x[2] = wrap_angle(ukf.x[2])
-        ukf.P = (ukf.P + ukf.P.T) / 2.0
+    # ----------------------------------------------------------------------- resets
+    def _reset(self, poses: list[np.ndarray], P: np.ndarray) -> None:
+        self.hypotheses = [Hypothesis(x=pose.copy(), P=P.copy(), score=0.0, validity=0.5)
+                           for pose in poses]
+        self.best = 0
 
     def _handle_penalty(self, game: GameState) -> None:
         penalized = game.penalized
         if self._was_penalized and not penalized and self.params.reset_on_unpenalize:
-            field = self.context.field
-            x = -attack_direction(self.context.team) * (
-                field.half_length_mm - self.params.unpenalized_distance_from_goal_line_mm)
-            side = 1.0 if self.ukf.x[1] >= 0.0 else -1.0
-            pose = Pose2D(x, side * field.half_width_mm, -side * math.pi / 2)
-            self.reset(pose, self.params.unpenalized_std_mm, self.params.unpenalized_std_rad)
+            p = self.params
+            field_dims = self.context.field
+            own = -self._attack_sign(game)
+            x = own * (field_dims.half_length_mm - field_dims.penalty_mark_distance_mm)
+            poses = []
+            for side in (1.0, -1.0):
+                for step in (0.0, 1.0, -1.0):
+                    poses.append(np.array([x + own * step * 2 * _RETURN_STEP_MM,
+                                           side * field_dims.half_width_mm, -side * math.pi / 2]))
+            P = np.diag([p.return_std_along_mm ** 2, p.return_std_across_mm ** 2,
+                         p.return_std_rad ** 2])
+            self._reset(poses, P)
+            self._buffer.clear()
+            self._line_buffer.clear()
+            self._circle_buffer.clear()
         self._was_penalized = penalized
 
+    def _handle_fall(self, fallen: bool) -> None:
+        if self._was_fallen and not fallen:
+            for h in self.hypotheses:
+                h.P = h.P + np.diag([0.0, 0.0, self.params.fall_std_rad ** 2])
+        self._was_fallen = fallen
+
+    def _attack_sign(self, game: GameState) -> int:
+        sign = attack_direction(self.context.team)
+        return sign if game.first_half else -sign
+
+    # ----------------------------------------------------------------------- prediction
     def _predict(self, odometry: Pose2D) -> None:
         previous, self._last_odometry = self._last_odometry, odometry
         if previous is None:
@@ -218,43 +353,159 @@ class SelfLocator(Module):
         std_xy = p.process_std_mm + p.odometry_translation_std_fraction * translation
         std_theta = (p.process_std_rad + p.odometry_rotation_std_fraction * rotation
                      + p.odometry_rotation_std_rad_per_mm * translation)
-        self.ukf.Q = np.diag([std_xy ** 2, std_xy ** 2, std_theta ** 2])
-        self.ukf.predict(delta=(delta.x_mm, delta.y_mm, delta.theta_rad))
-        self.ukf.x[2] = wrap_angle(self.ukf.x[2])
+        Q = np.diag([std_xy ** 2, std_xy ** 2, std_theta ** 2])
+        x = np.array([h.x for h in self.hypotheses])
+        P = np.array([h.P for h in self.hypotheses])
+        x, P = pose_ukf.predict(x, P, np.array([delta.x_mm, delta.y_mm, delta.theta_rad]), Q,
+                                self.weights)
+        for h, xi, Pi in zip(self.hypotheses, x, P):
+            h.x, h.P = xi, Pi
 
-    def _associate(self, posts: GoalPostPercepts, crossings: LineCrossingPercepts
-                   ) -> list[tuple[np.ndarray, np.ndarray, tuple[float, float]]]:
-        """(measurement, covariance, landmark) of every gated percept, nearest first."""
-        out = []
-        extra = self.params.measurement_extra_std_mm
-        for percept in posts.posts:
-            candidates = self._posts if percept.side == "unknown" else self._sided_posts(percept.side)
-            match = self._nearest(percept.position_robot_mm,
-                                  _covariance(percept.covariance_robot_mm2, extra), candidates)
-            if match is not None:
-                out.append(match)
-        for percept in crossings.crossings:
-            match = self._nearest(percept.position_robot_mm,
-                                  _covariance(percept.covariance_robot_mm2, extra),
-                                  self._crossings[percept.kind])
-            if match is not None:
-                out.append(match)
-        out.sort(key=lambda item: item[0][0] ** 2 + item[0][1] ** 2)
-        return [(z, R, landmark) for z, R, landmark, _ in out]
+    # ----------------------------------------------------------------------- percepts
+    def _percepts(self, inputs: Inputs) -> _Percepts:
+        p = self.params
+        extra = p.measurement_extra_std_mm ** 2
+        points = [(c.kind, np.array(c.position_robot_mm), _cov(c.covariance_robot_mm2, extra))
+                  for c in inputs[LineCrossingPercepts].crossings]
+        posts = inputs[GoalPostPercepts].posts
+        left = [post for post in posts if post.side == "left"]
+        right = [post for post in posts if post.side == "right"]
+        pair = None
+        if len(left) == 1 and len(right) == 1:
+            pair = (np.array(left[0].position_robot_mm), _cov(left[0].covariance_robot_mm2, extra),
+                    np.array(right[0].position_robot_mm), _cov(right[0].covariance_robot_mm2, extra))
+            posts = [post for post in posts if post.side == "unknown"]
+        points += [("post", np.array(post.position_robot_mm), _cov(post.covariance_robot_mm2, extra))
+                   for post in posts]
+        mark = inputs[PenaltyMarkPercepts].mark
+        if mark is not None:
+            points.append(("penalty_mark", np.array(mark.position_robot_mm),
+                           _cov(mark.covariance_robot_mm2, extra)))
+        circle = inputs[CenterCirclePercepts].circle
+        orientation = None
+        if circle is not None:
+            points.append(("circle", np.array(circle.position_robot_mm),
+                           _cov(circle.covariance_robot_mm2, extra)))
+            orientation = circle.orientation_robot_rad
+        lines = []
+        for segment in inputs[FieldLinePercepts].lines:
+            start, end = np.array(segment.start_robot_mm), np.array(segment.end_robot_mm)
+            if np.linalg.norm(end - start) < p.line_min_length_mm:
+                continue
+            distance = np.array([np.linalg.norm(start), np.linalg.norm(end)])
+            lines.append((start, end, (p.line_std_mm + p.line_std_fraction * distance) ** 2))
+        balls = [(np.array(b.position_robot_mm), _cov(b.covariance_robot_mm2, extra))
+                 for b in inputs[BallPercepts].balls]
+        return _Percepts(points=points, post_pair=pair, lines=lines,
+                         circle_orientation=orientation, balls=balls)
 
-    def _sided_posts(self, side: str) -> np.ndarray:
-        """The post of each goal that appears on ``side`` seen from the current estimate."""
-        chosen = []
-        for a, b in self._goals:
-            za, zb = _observe(self.ukf.x, a), _observe(self.ukf.x, b)
-            a_is_left = wrap_angle(math.atan2(za[1], za[0]) - math.atan2(zb[1], zb[0])) > 0.0
-            chosen.append(a if a_is_left == (side == "left") else b)
-        return np.array(chosen)
+    def _teammates_ball(self, ball: TeammatesBall) -> tuple[np.ndarray, np.ndarray] | None:
+        p = self.params
+        if ball.age_ms < 0 or ball.age_ms > p.teammates_ball_max_age_ms \
+                or ball.weight < p.teammates_ball_min_weight:
+            return None
+        return (np.array(ball.position_field_mm),
+                _cov(ball.covariance_field_mm2, p.ball_extra_std_mm ** 2))
 
-    def _nearest(self, position: tuple[float, float], R: np.ndarray,
-                 landmarks: np.ndarray):
-        """(z, R, landmark, Mahalanobis distance) of the best gated candidate, or None."""
-        x, P = self.ukf.x, self.ukf.P
+    # ----------------------------------------------------------------------- correction
+    def _correct(self, percepts: _Percepts, teammates_ball, game: GameState, now: int) -> None:
+        p = self.params
+        if percepts.feature_count:
+            self._last_feature_ms = now
+        cooperative = (teammates_ball is not None and percepts.balls
+                       and now - self._last_feature_ms >= p.cooperative_after_ms)
+        own_half = game.state in _OWN_HALF_STATES and not game.penalized
+        attack = self._attack_sign(game)
+        self._associations = []
+        for h in self.hypotheses:
+            measurements, frame_score, explained = self._associate(h, percepts)
+            if teammates_ball is not None and percepts.balls:
+                d2, z, R, landmark = self._ball_fit(h, percepts.balls, teammates_ball)
+                frame_score -= 0.5 * p.ball_score_weight * min(d2, p.ball_gate_chi2)
+                if cooperative and d2 <= p.ball_gate_chi2:
+                    measurements.landmarks.append(landmark)
+                    measurements.point_z.append(z)
+                    measurements.point_R.append(R)
+            if not measurements.empty():
+                z, R, periods = measurements.stacked()
+                result = pose_ukf.update(h.x, h.P, z, R, periods, measurements.observe,
+                                         self.weights)
+                h.x, h.P = result.x, result.P
+            if own_half and h.x[0] * attack > p.own_half_margin_mm:
+                frame_score -= p.own_half_penalty
+            h.score = p.score_forgetting * h.score + frame_score
+            seen = percepts.feature_count
+            if seen:
+                h.validity += p.validity_rate * (explained / seen - h.validity)
+        if own_half:
+            self._symmetry_ms = now
+        self._choose_best(now, teammates_ball, percepts)
+
+    def _associate(self, h: Hypothesis, percepts: _Percepts) -> tuple[_Measurements, float, int]:
+        """Gated associations of one hypothesis; the frame's score and explained percepts."""
+        p = self.params
+        gate = p.association_gate_chi2
+        out = _Measurements()
+        score = 0.0
+        explained = 0
+        x, P = h.x, h.P
+        matches = []
+        for kind, z, R in percepts.points:
+            d2, landmark = self._nearest_point(x, P, z, R, self.model.points[kind])
+            if d2 <= gate:
+                matches.append((d2, landmark, z, R))
+                explained += 1
+            score -= 0.5 * min(d2, gate)
+        if percepts.post_pair is not None:
+            zl, Rl, zr, Rr = percepts.post_pair
+            best = min((self._point_d2(x, P, zl, Rl, goal[0]) + self._point_d2(x, P, zr, Rr, goal[1]),
+                        index) for index, goal in enumerate(self.model.goals))
+            d2, index = best
+            if d2 <= 2 * gate:
+                goal = self.model.goals[index]
+                matches += [(d2 / 2, goal[0], zl, Rl), (d2 / 2, goal[1], zr, Rr)]
+                explained += 2
+            score -= min(d2, 2 * gate)
+        matches.sort(key=lambda m: float(m[2] @ m[2]))
+        for d2, landmark, z, R in matches[: p.max_point_updates]:
+            out.landmarks.append(landmark)
+            out.point_z.append(z)
+            out.point_R.append(R)
+        line_matches = []
+        for start, end, var in percepts.lines:
+            d2, line = self._nearest_line(x, P, start, end, var)
+            if d2 <= gate:
+                line_matches.append((float(np.linalg.norm(start) + np.linalg.norm(end)), start,
+                                     end, var, line))
+                explained += 1
+            score -= 0.5 * min(d2, gate)
+        line_matches.sort(key=lambda m: m[0])
+        lines = self.model.lines
+        for _, start, end, var, line in line_matches[: p.max_line_updates]:
+            for q, v in ((start, var[0]), (end, var[1])):
+                out.line_points.append(q)
+                out.line_normal.append(lines.normal[line])
+                out.line_offset.append(float(lines.offset[line]))
+                out.line_var.append(float(v))
+        if percepts.circle_orientation is not None and any(
+                landmark[0] == 0.0 and landmark[1] == 0.0 for landmark in out.landmarks):
+            out.orientation = percepts.circle_orientation
+            out.orientation_var = p.circle_orientation_std_rad ** 2
+        if self.debug_requested("associations"):
+            self._associations.append({"pose": tuple(map(float, x)),
+                                       "points": [tuple(map(float, m[1])) for m in matches],
+                                       "lines": [int(m[4]) for m in line_matches]})
+        return out, score, explained
+
+    @staticmethod
+    def _point_d2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
+                  landmark: np.ndarray) -> float:
+        return SelfLocator._nearest_point(x, P, z, R, landmark[None, :])[0]
+
+    @staticmethod
+    def _nearest_point(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
+                       landmarks: np.ndarray) -> tuple[float, np.ndarray]:
+        """Smallest Mahalanobis distance^2 of ``z`` to one of ``landmarks`` (linearized)."""
         c, s = math.cos(x[2]), math.sin(x[2])
         d = landmarks - x[:2]
         ex = c * d[:, 0] + s * d[:, 1]
@@ -263,21 +514,190 @@ class SelfLocator(Module):
         H[:, 0, 0], H[:, 0, 1], H[:, 0, 2] = -c, -s, ey
         H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = s, -c, -ex
         S = np.einsum("nij,jk,nlk->nil", H, P, H) + R
-        y0, y1 = position[0] - ex, position[1] - ey
+        y0, y1 = z[0] - ex, z[1] - ey
         a, b, e = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
         distance = (e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * e - b * b)
         best = int(np.argmin(distance))
-        if distance[best] > self.params.association_gate_chi2:
-            return None
-        return (np.array(position), R, tuple(landmarks[best]), float(distance[best]))
+        return float(distance[best]), landmarks[best]
 
-    def _pose(self) -> RobotPose:
-        x, P = self.ukf.x, self.ukf.P
+    def _nearest_line(self, x: np.ndarray, P: np.ndarray, start: np.ndarray, end: np.ndarray,
+                      var: np.ndarray) -> tuple[float, int]:
+        """Mahalanobis distance^2 of a seen segment to the best field line (both end points
+        onto the line), and that line's index; lines of another direction or beyond the
+        segment's reach are not candidates."""
+        lines = self.model.lines
+        c, s = math.cos(x[2]), math.sin(x[2])
+        ends = [np.array([x[0] + c * q[0] - s * q[1], x[1] + s * q[0] + c * q[1]]) for q in (start, end)]
+        seen_angle = math.atan2(ends[1][1] - ends[0][1], ends[1][0] - ends[0][0])
+        angle_gap = np.abs(pose_ukf.wrap(lines.angle_rad - seen_angle, math.pi))
+        along = np.stack([lines.direction @ e for e in ends], axis=1)
+        margin = self.params.line_overlap_margin_mm
+        near = ((angle_gap <= 3.0 * math.sqrt(P[2, 2]) + 0.15)
+                & (along.min(axis=1) >= lines.extent[:, 0] - margin)
+                & (along.max(axis=1) <= lines.extent[:, 1] + margin))
+        if not near.any():
+            return math.inf, -1
+        index = np.flatnonzero(near)
+        n = lines.normal[index]  # (k, 2)
+        r = np.stack([n @ e for e in ends], axis=1) - lines.offset[index, None]  # (k, 2)
+        J = np.empty((len(index), 2, 3))
+        for j, q in enumerate((start, end)):
+            rq = np.array([-s * q[0] - c * q[1], c * q[0] - s * q[1]])  # d(R q)/d theta
+            J[:, j, 0], J[:, j, 1], J[:, j, 2] = n[:, 0], n[:, 1], n @ rq
+        S = np.einsum("nij,jk,nlk->nil", J, P, J) + np.diag(var)
+        a, b, e = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
+        y0, y1 = r[:, 0], r[:, 1]
+        distance = (e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * e - b * b)
+        best = int(np.argmin(distance))
+        return float(distance[best]), int(index[best])
+
+    def _ball_fit(self, h: Hypothesis, balls, teammates_ball):
+        """The own ball percept that best fits the teammates' ball under ``h``: its
+        Mahalanobis distance^2, measurement, noise and the landmark."""
+        position, cov_field = teammates_ball
+        c, s = math.cos(h.x[2]), math.sin(h.x[2])
+        rotation = np.array([[c, s], [-s, c]])  # field -> robot
+        cov_robot = rotation @ cov_field @ rotation.T
+        best = None
+        for z, R in balls:
+            d2, _ = self._nearest_point(h.x, h.P, z, R + cov_robot, position[None, :])
+            if best is None or d2 < best[0]:
+                best = (d2, z, R + cov_robot)
+        return best[0], best[1], best[2], position
+
+    # ----------------------------------------------------------------------- best, spawn
+    def _choose_best(self, now: int, teammates_ball, percepts: _Percepts) -> None:
+        scores = [h.score for h in self.hypotheses]
+        candidate = int(np.argmax(scores))
+        if self.best >= len(self.hypotheses) or \
+                scores[candidate] > scores[self.best] + self.params.switch_margin:
+            self.best = candidate
+        if teammates_ball is not None and percepts.balls:
+            h = self.hypotheses[self.best]
+            d2 = self._ball_fit(h, percepts.balls, teammates_ball)[0]
+            if d2 <= self.params.ball_gate_chi2:
+                self._symmetry_ms = now
+
+    def _spawn(self, percepts: _Percepts, teammates_ball, now: int, odometry: Pose2D) -> None:
+        p = self.params
+        best = self.hypotheses[self.best]
+        if teammates_ball is not None and percepts.balls:
+            mirror = Hypothesis(x=_mirrored(best.x), P=best.P.copy(), score=best.score,
+                                validity=best.validity)
+            if (self._ball_fit(best, percepts.balls, teammates_ball)[0] > p.ball_gate_chi2
+                    and self._ball_fit(mirror, percepts.balls, teammates_ball)[0] <= p.ball_gate_chi2
+                    and not self._represented(mirror.x)):
+                mirror.score = best.score - p.spawn_handicap
+                self.hypotheses.append(mirror)
+        poor = best.validity < p.spawn_validity
+        interval = p.spawn_lost_interval_ms if poor else p.spawn_interval_ms
+        if now - self._last_spawn_ms < interval:
+            return
+        points, lines, circles = self._recent_features(now, odometry)
+        dynamic = {}
+        if teammates_ball is not None:
+            dynamic["ball"] = teammates_ball[0][None, :]
+            points += [PointFeature("ball", (float(z[0]), float(z[1]))) for z, _ in percepts.balls]
+        if len(points) + len(circles) + len(lines) < 2 and not circles:
+            return
+        self._last_spawn_ms = now
+        candidates = self.templates.candidates(points, lines, circles, dynamic)
+        if self.debug_requested("templates"):
+            self.debug("templates", [(c.pose, c.support) for c in candidates])
+        P = np.diag([p.spawn_std_mm ** 2, p.spawn_std_mm ** 2, p.spawn_std_rad ** 2])
+        floor = min(h.score for h in self.hypotheses)
+        for candidate in candidates:
+            x = np.array(candidate.pose)
+            if self._represented(x):
+                continue
+            if not poor and self._represented(_mirrored(x)):
+                continue  # the twin of a hypothesis: only the symmetry cues can tell them apart
+            start = (best.score - p.spawn_handicap) if poor else min(floor, best.score - p.spawn_handicap)
+            self.hypotheses.append(Hypothesis(x=x, P=P.copy(), score=start, validity=0.5))
+
+    def _represented(self, x: np.ndarray) -> bool:
+        p = self.params
+        return any(math.hypot(h.x[0] - x[0], h.x[1] - x[1]) < p.merge_mm
+                   and abs(wrap_angle(h.x[2] - x[2])) < p.merge_rad for h in self.hypotheses)
+
+    def _remember(self, percepts: _Percepts, inputs: Inputs, now: int, odometry: Pose2D) -> None:
+        """Buffer this frame's features with the odometry they were seen at."""
+        for kind, z, _ in percepts.points:
+            self._buffer.append((now, kind, (float(z[0]), float(z[1])), odometry))
+        if percepts.post_pair is not None:
+            for z in (percepts.post_pair[0], percepts.post_pair[2]):
+                self._buffer.append((now, "post", (float(z[0]), float(z[1])), odometry))
+        for start, end, _ in percepts.lines:
+            self._line_buffer.append((now, LineFeature((float(start[0]), float(start[1])),
+                                                       (float(end[0]), float(end[1]))), odometry))
+        circle = inputs[CenterCirclePercepts].circle
+        if circle is not None and circle.orientation_robot_rad is not None:
+            self._circle_buffer.append((now, CircleFeature(circle.position_robot_mm,
+                                                           circle.orientation_robot_rad), odometry))
+        horizon = now - self.params.percept_buffer_ms
+        for buffer in (self._buffer, self._line_buffer, self._circle_buffer):
+            while buffer and buffer[0][0] < horizon:
+                buffer.popleft()
+
+    def _recent_features(self, now: int, odometry: Pose2D):
+        """The buffered features in the robot frame now (through the odometry since)."""
+        def here(seen_at: Pose2D, q) -> tuple[float, float]:
+            return to_parent(pose_delta(odometry, seen_at), *q)
+
+        points = [PointFeature(kind, here(at, q)) for _, kind, q, at in self._buffer]
+        lines = [LineFeature(here(at, line.start_robot_mm), here(at, line.end_robot_mm))
+                 for _, line, at in self._line_buffer]
+        circles = []
+        for _, circle, at in self._circle_buffer:
+            delta = pose_delta(odometry, at)
+            circles.append(CircleFeature(here(at, circle.position_robot_mm),
+                                         wrap_angle(circle.orientation_robot_rad + delta.theta_rad)))
+        return points, lines, circles
+
+    def _merge_and_prune(self) -> None:
+        p = self.params
+        best = self.hypotheses[self.best]
+        order = sorted(range(len(self.hypotheses)),
+                       key=lambda i: (i != self.best, -self.hypotheses[i].score))
+        kept: list[Hypothesis] = []
+        for i in order:
+            h = self.hypotheses[i]
+            if h is not best and h.score < best.score - p.prune_margin:
+                continue
+            if any(math.hypot(k.x[0] - h.x[0], k.x[1] - h.x[1]) < p.merge_mm
+                   and abs(wrap_angle(k.x[2] - h.x[2])) < p.merge_rad for k in kept):
+                continue
+            kept.append(h)
+            if len(kept) >= p.max_hypotheses:
+                break
+        self.hypotheses = kept
+        self.best = 0
+
+    # ----------------------------------------------------------------------- outputs
+    def _outputs(self, now: int) -> tuple[RobotPose, PoseHypotheses]:
+        p = self.params
+        best = self.hypotheses[self.best]
+        x, P = best.x, best.P
         std_x, std_y = math.sqrt(max(P[0, 0], 0.0)), math.sqrt(max(P[1, 1], 0.0))
         std_theta = math.sqrt(max(P[2, 2], 0.0))
-        p = self.params
-        quality = min(1.0 - math.hypot(std_x, std_y) / p.quality_zero_std_mm,
-                      1.0 - std_theta / p.quality_zero_std_rad)
-        return RobotPose(pose_field=Pose2D(float(x[0]), float(x[1]), float(wrap_angle(x[2]))),
+        spread = min(1.0 - math.hypot(std_x, std_y) / p.quality_zero_std_mm,
+                     1.0 - std_theta / p.quality_zero_std_rad)
+        quality = max(0.0, min(1.0, spread)) * min(1.0, best.validity / p.spawn_validity)
+        symmetry = 0.0 if self._symmetry_ms is None else \
+            math.exp(-(now - self._symmetry_ms) / p.symmetry_memory_ms)
+        scores = np.array([h.score for h in self.hypotheses])
+        weights = np.exp(scores - scores.max())
+        weights /= weights.sum()
+        order = [self.best] + [i for i in np.argsort(-scores) if i != self.best]
+        hypotheses = PoseHypotheses(hypotheses=tuple(
+            PoseHypothesis(pose_field=Pose2D(float(self.hypotheses[i].x[0]),
+                                             float(self.hypotheses[i].x[1]),
+                                             float(wrap_angle(self.hypotheses[i].x[2]))),
+                           covariance_field=_cov3(self.hypotheses[i].P),
+                           weight=float(weights[i]), validity=float(self.hypotheses[i].validity))
+            for i in order))
+        pose = RobotPose(pose_field=Pose2D(float(x[0]), float(x[1]), float(wrap_angle(x[2]))),
                          std_x_mm=std_x, std_y_mm=std_y, std_theta_rad=std_theta,
-                         quality=max(0.0, min(1.0, quality)))
+                         covariance_field=_cov3(P), quality=quality,
+                         hypotheses=len(self.hypotheses), symmetry_confidence=symmetry)
+        return pose, hypotheses
