@@ -69,6 +69,17 @@ def rotate_covariance(cov: Cov2, angle_rad: float) -> Cov2:
             s * s * xx + 2.0 * c * s * xy + c * c * yy)
 
 
+def constant_velocity_model(dt_s: float, acceleration_std_mmps2: float
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Transition F and process noise Q (white acceleration) of a state (x, y, vx, vy)."""
+    F = np.array([[1.0, 0.0, dt_s, 0.0], [0.0, 1.0, 0.0, dt_s],
+                  [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    q = acceleration_std_mmps2 ** 2
+    a, b, d = dt_s ** 4 / 4.0 * q, dt_s ** 3 / 2.0 * q, dt_s ** 2 * q
+    Q = np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, d, 0.0], [0.0, b, 0.0, d]])
+    return F, Q
+
+
 def walk_preview_ms() -> int:
     """The walk's preview time: a request made now takes effect this much later (the
     ZMP/IP controller's preview, N frames of dt)."""
@@ -163,11 +174,7 @@ class BallModelProvider(Module):
         (px, py), (vx, vy) = rolled((x[0], x[1]), (x[2], x[3]), dt,
                                     self.params.rolling_decel_mmps2)
         self.kf.x = np.array([[px], [py], [vx], [vy]])
-        F = np.array([[1.0, 0.0, dt, 0.0], [0.0, 1.0, 0.0, dt],
-                      [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
-        q = self.params.acceleration_std_mmps2 ** 2
-        a, b, d = dt ** 4 / 4.0 * q, dt ** 3 / 2.0 * q, dt ** 2 * q
-        Q = np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, d, 0.0], [0.0, b, 0.0, d]])
+        F, Q = constant_velocity_model(dt, self.params.acceleration_std_mmps2)
         self.kf.P = F @ self.kf.P @ F.T + Q
 
     def _update(self, percepts, now: int) -> bool:

@@ -32,7 +32,10 @@ from msgspec import Struct
 from match_runtime.messages import Pose2D
 from robot_agent.framework import Inputs, Module, ModuleContext
 from robot_agent.geometry import compose, inverse, to_parent
-from robot_agent.modules.cognition.ball_model_provider import rotate_covariance
+from robot_agent.modules.cognition.ball_model_provider import (
+    constant_velocity_model,
+    rotate_covariance,
+)
 from robot_agent.representations import (
     FallDownState,
     FrameInfo,
@@ -104,15 +107,10 @@ class RobotMapProvider(Module):
     # ----------------------------------------------------------------------- filter
     def _predict(self, dt: float, unseen: np.ndarray) -> None:
         """Constant velocity; the velocity of tracks ``unseen`` last frame decays."""
-        p = self.params
-        F = np.array([[1.0, 0.0, dt, 0.0], [0.0, 1.0, 0.0, dt],
-                      [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+        F, Q = constant_velocity_model(dt, self.params.acceleration_std_mmps2)
         decaying = F.copy()
-        decaying[2, 2] = decaying[3, 3] = math.exp(-dt / p.velocity_decay_time_s)
+        decaying[2, 2] = decaying[3, 3] = math.exp(-dt / self.params.velocity_decay_time_s)
         F = np.where(unseen[:, None, None], decaying, F)  # (tracks, 4, 4)
-        q = p.acceleration_std_mmps2 ** 2
-        a, b, d = dt ** 4 / 4.0 * q, dt ** 3 / 2.0 * q, dt ** 2 * q
-        Q = np.array([[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, d, 0.0], [0.0, b, 0.0, d]])
         self.x = (F @ self.x[:, :, None])[:, :, 0]
         self.P = F @ self.P @ F.transpose(0, 2, 1) + Q
 
