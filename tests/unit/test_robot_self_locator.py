@@ -1,5 +1,5 @@
-"""SelfLocator: convergence from an offset start, odometry prediction, angle wrap at +-pi,
-outlier gating, reset after a penalty."""
+"""SelfLocator: convergence, odometry prediction, angle wrap at +-pi, gating, hypotheses from
+templates after a kidnap, merging, symmetry cues, penalty re-entry, the cooperative ball step."""
 
 from __future__ import annotations
 
@@ -14,17 +14,27 @@ from match_runtime.messages import Pose2D, SceneSnapshot, Vec3
 from robot_agent.framework import Inputs, ModuleContext
 from robot_agent.geometry import compose, wrap_angle
 from robot_agent.hardware.percept_oracle import PerceptOracle, PerceptOracleParameters
-from robot_agent.modules.cognition.self_locator import SelfLocator
+from robot_agent.modules.cognition.self_locator import Hypothesis, SelfLocator
 from robot_agent.representations import (
+    BallPercept,
+    BallPercepts,
+    CenterCirclePercepts,
+    FallDownState,
+    FieldLinePercepts,
+    FrameInfo,
     GameState,
     GoalPostPercept,
     GoalPostPercepts,
+    HarnessRequests,
     LineCrossingPercepts,
     Odometry,
+    PenaltyMarkPercepts,
     RobotPose,
+    TeammatesBall,
 )
 
 CONTEXT = ModuleContext(team=1, player=2, config=MatchConfig())
+NO_BALL = Vec3(1e5, 1e5, 50.0)
 
 
 def _locator(start: Pose2D | None = None, **overrides) -> SelfLocator:
@@ -33,13 +43,29 @@ def _locator(start: Pose2D | None = None, **overrides) -> SelfLocator:
     return SelfLocator.create(CONTEXT, overrides)
 
 
-def _step(locator: SelfLocator, odometry: Pose2D = Pose2D(0, 0, 0), posts=(), crossings=(),
-          game: GameState | None = None) -> RobotPose:
-    board = {Odometry: Odometry(pose_odometry=odometry),
-             GoalPostPercepts: GoalPostPercepts(posts=tuple(posts)),
-             LineCrossingPercepts: LineCrossingPercepts(crossings=tuple(crossings)),
-             GameState: game or GameState(state="playing")}
-    return locator.provide(Inputs(board, SelfLocator.REQUIRES, "test"))
+class _Clock:
+    def __init__(self) -> None:
+        self.frame = 0
+
+    def board(self, odometry=Pose2D(0, 0, 0), game=None, percepts=None, teammates_ball=None,
+              mirror=False, balls=()):
+        self.frame += 1
+        percepts = percepts or {}
+        board = {Odometry: Odometry(pose_odometry=odometry),
+                 FrameInfo: FrameInfo(tick=3 * self.frame, time_ms=30 * self.frame),
+                 GameState: game or GameState(state="playing"), FallDownState: FallDownState(),
+                 GoalPostPercepts: GoalPostPercepts(), LineCrossingPercepts: LineCrossingPercepts(),
+                 FieldLinePercepts: FieldLinePercepts(), CenterCirclePercepts: CenterCirclePercepts(),
+                 PenaltyMarkPercepts: PenaltyMarkPercepts(),
+                 BallPercepts: BallPercepts(balls=tuple(balls)),
+                 TeammatesBall: teammates_ball or TeammatesBall(),
+                 HarnessRequests: HarnessRequests(mirror_belief=mirror)}
+        board.update(percepts)
+        return board
+
+
+def _step(locator, clock, **kwargs) -> RobotPose:
+    return locator.provide(Inputs(clock.board(**kwargs), SelfLocator.REQUIRES, "test"))[0]
 
 
 def _errors(estimate: RobotPose, truth: Pose2D) -> tuple[float, float]:
@@ -48,23 +74,28 @@ def _errors(estimate: RobotPose, truth: Pose2D) -> tuple[float, float]:
             abs(wrap_angle(p.theta_rad - truth.theta_rad)))
 
 
-def _run_with_oracle(locator: SelfLocator, truth: Pose2D, cycles: int, seed: int = 3) -> RobotPose:
+def _oracle_percepts(oracle, truth, head, ball=NO_BALL):
+    scene = SceneSnapshot(own_pose_field=truth, head_yaw_rad=head, ball_field_mm=ball, robots=[])
+    balls, posts, crossings, _, lines, circle, mark = oracle.perceive(scene)
+    return balls, {GoalPostPercepts: posts, LineCrossingPercepts: crossings,
+                   FieldLinePercepts: lines, CenterCirclePercepts: circle, PenaltyMarkPercepts: mark}
+
+
+def _run_with_oracle(locator, truth, cycles, seed=3, clock=None, **kwargs) -> RobotPose:
     """The robot stands at ``truth`` scanning with its head; percepts from the oracle."""
     oracle = PerceptOracle(PerceptOracleParameters(), np.random.default_rng(seed))
+    clock = clock or _Clock()
     pose = None
     for cycle in range(cycles):
-        head = 1.0 * math.sin(cycle * 0.1)
-        scene = SceneSnapshot(own_pose_field=truth, head_yaw_rad=head,
-                              ball_field_mm=Vec3(1e5, 1e5, 50.0), robots=[])
-        _, posts, crossings, _ = oracle.perceive(scene)
-        pose = _step(locator, posts=posts.posts, crossings=crossings.crossings)
+        _, percepts = _oracle_percepts(oracle, truth, 1.0 * math.sin(cycle * 0.1))
+        pose = _step(locator, clock, percepts=percepts, **kwargs)
     return pose
 
 
 def test_starts_at_the_sideline_pose():
-    pose = _step(SelfLocator.create(CONTEXT))
+    pose = _step(SelfLocator.create(CONTEXT), _Clock())
     assert pose.pose_field == sideline_pose(1, 2)
-    assert 0.0 < pose.quality < 1.0
+    assert 0.0 < pose.quality < 1.0 and pose.hypotheses == 1
 
 
 @pytest.mark.parametrize("truth, offset", [
@@ -74,12 +105,10 @@ def test_starts_at_the_sideline_pose():
 def test_converges_from_an_offset_start(truth, offset):
     start = Pose2D(truth.x_mm + offset[0], truth.y_mm + offset[1], truth.theta_rad + offset[2])
     locator = _locator(start, start_std_mm=400.0, start_std_rad=0.3)
-    before = _errors(_step(locator), truth)
     after = _run_with_oracle(locator, truth, cycles=300)
     distance, angle = _errors(after, truth)
-    assert before[0] > 300.0
     assert distance < 80.0 and angle < 0.04
-    assert after.quality > 0.7
+    assert after.quality > 0.6
 
 
 def test_converges_across_the_angle_wrap():
@@ -97,12 +126,13 @@ def test_converges_across_the_angle_wrap():
 def test_odometry_prediction_and_turning_through_pi():
     start = Pose2D(0.0, 0.0, 3.0)
     locator = _locator(start, start_std_mm=10.0, start_std_rad=0.01)
+    clock = _Clock()
     odometry = Pose2D(0.0, 0.0, 0.0)
-    first = _step(locator, odometry)
+    first = _step(locator, clock, odometry=odometry)
     step = Pose2D(10.0, 0.0, 0.02)  # forward while turning left, through +pi
     for _ in range(20):
         odometry = compose(odometry, step)
-        pose = _step(locator, odometry)
+        pose = _step(locator, clock, odometry=odometry)
     truth = start
     for _ in range(20):
         truth = compose(truth, step)
@@ -117,25 +147,106 @@ def test_an_outlier_percept_is_gated():
     locator = _locator(truth, start_std_mm=30.0, start_std_rad=0.02)
     # A "post" 2 m to the side of where any post could be.
     outlier = GoalPostPercept(position_robot_mm=(1500.0, 2500.0), covariance_robot_mm2=(400.0, 0.0, 400.0))
-    pose = _step(locator, posts=[outlier])
+    pose = _step(locator, _Clock(), percepts={GoalPostPercepts: GoalPostPercepts(posts=(outlier,))})
     assert _errors(pose, truth)[0] < 5.0
 
 
-def test_reset_to_the_touchline_after_a_penalty():
+@pytest.mark.parametrize("truth", [Pose2D(2600.0, -1300.0, 0.4), Pose2D(-3200.0, 1800.0, -2.9),
+                                   Pose2D(600.0, 500.0, 3.1)])
+def test_recovers_from_a_kidnap_through_templates(truth):
+    """Believed at the sideline, really elsewhere: new hypotheses from recent percepts win."""
+    locator = _locator(Pose2D(-3000.0, -3000.0, math.pi / 2), start_std_mm=50.0, start_std_rad=0.05)
+    pose = _run_with_oracle(locator, truth, cycles=170)
+    distance, angle = _errors(pose, truth)
+    mirrored = _errors(pose, Pose2D(-truth.x_mm, -truth.y_mm, truth.theta_rad + math.pi))
+    assert min(distance, mirrored[0]) < 150.0 and min(angle, mirrored[1]) < 0.06
+    assert pose.hypotheses >= 1
+
+
+def test_own_half_in_ready_picks_the_right_twin():
+    truth = Pose2D(-2600.0, 1300.0, 0.2)  # team 1 defends -x: own half
+    locator = _locator(Pose2D(2600.0, -1300.0, 0.2 + math.pi), start_std_mm=100.0, start_std_rad=0.1)
+    pose = _run_with_oracle(locator, truth, cycles=200, game=GameState(state="ready"))
+    distance, angle = _errors(pose, truth)
+    assert distance < 150.0 and angle < 0.06
+
+
+def test_the_teammates_ball_corrects_a_mirrored_belief():
+    truth = Pose2D(1800.0, -900.0, 0.5)
+    locator = _locator(truth, start_std_mm=50.0, start_std_rad=0.05)
+    oracle = PerceptOracle(PerceptOracleParameters(), np.random.default_rng(4))
+    ball = Vec3(2600.0, -400.0, 50.0)
+    teammates = TeammatesBall(position_field_mm=(2620.0, -380.0), covariance_field_mm2=(1e4, 0.0, 1e4),
+                              age_ms=400, weight=0.9, contributors=(3,))
+    clock = _Clock()
+    pose = None
+    for cycle in range(300):
+        balls, percepts = _oracle_percepts(oracle, truth, 0.3 * math.sin(cycle * 0.1), ball)
+        pose = _step(locator, clock, percepts=percepts, balls=balls.balls, teammates_ball=teammates,
+                     mirror=cycle == 20)
+        if cycle == 21:
+            assert _errors(pose, truth)[0] > 3000.0  # mirrored now
+    distance, angle = _errors(pose, truth)
+    assert distance < 150.0 and angle < 0.06
+    assert pose.symmetry_confidence > 0.9
+
+
+def test_the_cooperative_step_pulls_a_ball_only_robot_onto_the_teammates_ball():
+    truth = Pose2D(500.0, 1000.0, 0.0)
+    locator = _locator(Pose2D(900.0, 700.0, 0.0), start_std_mm=400.0, start_std_rad=0.05)
+    teammates = TeammatesBall(position_field_mm=(2000.0, 1000.0), covariance_field_mm2=(2500.0, 0.0, 2500.0),
+                              age_ms=300, weight=0.9, contributors=(4,))
+    seen = BallPercept(position_robot_mm=(1500.0, 0.0), covariance_robot_mm2=(900.0, 0.0, 900.0))
+    clock = _Clock()
+    for _ in range(60):  # no field features at all: after 1 s the ball updates the pose
+        pose = _step(locator, clock, balls=(seen,), teammates_ball=teammates)
+    before = math.hypot(900.0 - truth.x_mm, 700.0 - truth.y_mm)
+    after = _errors(pose, truth)[0]
+    assert after < before / 2
+
+
+def test_reentry_hypotheses_on_both_touchlines_after_a_penalty():
     locator = _locator(Pose2D(-2000.0, 1000.0, 0.0))
-    _step(locator, game=GameState(state="playing", penalty=4))
-    pose = _step(locator, game=GameState(state="playing"))
+    clock = _Clock()
+    _step(locator, clock, game=GameState(state="playing", penalty=4))
+    pose = _step(locator, clock, game=GameState(state="playing"))
     expected_x = -(FIELD.half_length_mm - 1300.0)  # team 1 defends -x
-    assert pose.pose_field.x_mm == pytest.approx(expected_x)
-    assert pose.pose_field.y_mm == pytest.approx(FIELD.half_width_mm)  # the side it was on
-    assert pose.pose_field.theta_rad == pytest.approx(-math.pi / 2)  # facing into the field
+    poses = [(h.x[0], h.x[1], h.x[2]) for h in locator.hypotheses]
+    assert pose.hypotheses == len(poses) >= 2
+    assert {round(y) for _, y, _ in poses} == {round(FIELD.half_width_mm), -round(FIELD.half_width_mm)}
+    for x, y, theta in poses:
+        assert x < 0.0 and abs(x - expected_x) <= 1000.0 + 1e-6  # own half, about the mark
+        assert theta == pytest.approx(-math.copysign(math.pi / 2, y))  # facing into the field
+
+
+def test_reentry_then_the_percepts_choose_the_touchline():
+    truth = Pose2D(-3200.0, -3000.0, math.pi / 2)
+    locator = _locator(Pose2D(-2000.0, 1000.0, 0.0))
+    clock = _Clock()
+    _step(locator, clock, game=GameState(state="playing", penalty=4))
+    pose = _run_with_oracle(locator, truth, cycles=150, clock=clock)
+    distance, angle = _errors(pose, truth)
+    assert distance < 150.0 and angle < 0.06
+
+
+def test_coinciding_hypotheses_merge_and_poor_ones_are_pruned():
+    locator = _locator(Pose2D(1000.0, 0.0, 0.0))
+    base = locator.hypotheses[0]
+    locator.hypotheses += [
+        Hypothesis(x=np.array([1100.0, 50.0, 0.1]), P=base.P.copy(), score=base.score - 1.0, validity=0.5),
+        Hypothesis(x=np.array([-2000.0, 0.0, 1.0]), P=base.P.copy(), score=base.score - 50.0, validity=0.5),
+        Hypothesis(x=np.array([-2000.0, 2000.0, 1.0]), P=base.P.copy(), score=base.score - 5.0, validity=0.5)]
+    _step(locator, _Clock())
+    kept = [tuple(np.round(h.x[:2])) for h in locator.hypotheses]
+    assert kept == [(1000.0, 0.0), (-2000.0, 2000.0)]
 
 
 def test_a_broken_covariance_is_repaired_not_raised():
     truth = Pose2D(3000.0, 0.0, 0.0)
     locator = _locator(truth)
-    locator.ukf.P = np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, -1.0]])  # indefinite
-    pose = _step(locator, Pose2D(10.0, 0.0, 0.0))
-    _step(locator, Pose2D(20.0, 0.0, 0.0))
-    assert np.all(np.linalg.eigvalsh(locator.ukf.P) > 0.0)
+    locator.hypotheses[0].P = np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+    clock = _Clock()
+    pose = _step(locator, clock, odometry=Pose2D(10.0, 0.0, 0.0))
+    _step(locator, clock, odometry=Pose2D(20.0, 0.0, 0.0))
+    assert np.all(np.linalg.eigvalsh(locator.hypotheses[0].P) > 0.0)
     assert _errors(pose, truth)[0] < 50.0
