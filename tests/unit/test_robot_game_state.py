@@ -22,6 +22,7 @@ from robot_agent.representations import (
     GameControllerPackets,
     GameState,
     ReceivedTeamMessages,
+    RobotMap,
     RobotPose,
 )
 from teamcomm import team_message
@@ -108,7 +109,7 @@ def test_teammate_data_decodes_counts_bad_and_keeps_the_latest():
 
 def _sender_board(time_ms: int, ball: BallModel, state: str = "playing", budget: int = 1000) -> dict:
     return {RobotPose: RobotPose(pose_field=Pose2D(-1000.0, 0.0, 0.0), quality=0.9), BallModel: ball,
-            GameState: GameState(state=state, message_budget=budget), FallDownState: FallDownState(),
+            RobotMap: RobotMap(), GameState: GameState(state=state, message_budget=budget), FallDownState: FallDownState(),
             FrameInfo: FrameInfo(time_ms=time_ms),
             RobotBeliefs: RobotBeliefs(Pose2D(0, 0, 0), 0.9, None, -1, "striker", state)}
 

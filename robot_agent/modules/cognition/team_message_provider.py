@@ -9,6 +9,10 @@ for events), and sooner (but not within ``min_interval_ms``) when what it says c
 much: the ball moved, was found or lost, the robot moved far, fell or got up. Nothing is
 sent outside Ready/Set/Playing/Standby, while penalized, or when the GameController
 reports the team's remaining budget at or below the reserve.
+
+Each message carries the robots of the RobotMap as observations, freshest and then
+nearest first, as many as fit the 128 bytes (teamcomm's MAX_OBSERVATIONS), their team as
+seen from the sender's (own, opponent, unknown). They never make a message worth sending.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from robot_agent.representations import (
     FallDownState,
     FrameInfo,
     GameState,
+    RobotMap,
     RobotPose,
     TeamMessageOutput,
 )
@@ -56,7 +61,7 @@ class TeamMessageParameters(Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class TeamMessageProvider(Module):
-    REQUIRES = (RobotPose, BallModel, GameState, FallDownState, FrameInfo, RobotBeliefs)
+    REQUIRES = (RobotPose, BallModel, RobotMap, GameState, FallDownState, FrameInfo, RobotBeliefs)
     PROVIDES = (TeamMessageOutput,)
     Parameters = TeamMessageParameters
 
@@ -112,7 +117,24 @@ class TeamMessageProvider(Module):
             theta_rad=pose.pose_field.theta_rad, pose_quality=pose.quality,
             ball_x_mm=bx, ball_y_mm=by, ball_vx_mmps=vx, ball_vy_mmps=vy,
             ball_age_ms=ball.age_ms, fallen=inputs[FallDownState].fallen,
-            role=ROLE_CODES.get(role, 0) if role else 0)
+            role=ROLE_CODES.get(role, 0) if role else 0,
+            observations=self._observations(inputs[RobotMap], pose))
+
+    def _observations(self, robot_map: RobotMap, pose: RobotPose
+                      ) -> tuple[team_message.RobotObservation, ...]:
+        """The tracked robots, freshest (in the wire's age steps), then nearest first."""
+        x, y = pose.pose_field.x_mm, pose.pose_field.y_mm
+        unit = team_message.OBSERVATION_AGE_UNIT_MS
+        robots = sorted(robot_map.robots, key=lambda r: (
+            r.age_ms // unit, math.hypot(r.position_field_mm[0] - x, r.position_field_mm[1] - y)))
+        own = self.context.team
+        return tuple(team_message.RobotObservation(
+            x_mm=r.position_field_mm[0], y_mm=r.position_field_mm[1],
+            team=(team_message.TEAM_UNKNOWN if r.team == 0 else
+                  team_message.TEAM_OWN if r.team == own else team_message.TEAM_OPPONENT),
+            fallen=r.fallen, age_ms=r.age_ms,
+            std_mm=math.sqrt((r.covariance_field_mm2[0] + r.covariance_field_mm2[2]) / 2.0))
+            for r in robots[:team_message.MAX_OBSERVATIONS])
 
     def _changed(self, message: team_message.TeamMessage) -> bool:
         said = self._last_said
