@@ -64,9 +64,13 @@ from robot_agent.modules.cognition.ball_model_provider import BallModelProvider
 from robot_agent.modules.cognition.behaviour_control import BehaviourControl
 from robot_agent.modules.cognition.game_state_provider import GameStateProvider
 from robot_agent.modules.cognition.gc_return_provider import GcReturnProvider
+from robot_agent.modules.cognition.robot_map_provider import RobotMapProvider
 from robot_agent.modules.cognition.self_locator import SelfLocator
+from robot_agent.modules.cognition.team_ball_model_provider import TeamBallModelProvider
 from robot_agent.modules.cognition.team_message_provider import TeamMessageProvider
+from robot_agent.modules.cognition.team_robot_map_provider import TeamRobotMapProvider
 from robot_agent.modules.cognition.teammate_data_provider import TeammateDataProvider
+from robot_agent.modules.cognition.teammates_ball_provider import TeammatesBallProvider
 from robot_agent.modules.motion.head_joint_request_provider import (
     HeadJointRequestProvider,
 )
@@ -84,8 +88,9 @@ MOTION_MODULES: tuple[type[Module], ...] = (
 DYNAMIC_MOTION_MODULES: tuple[type[Module], ...] = (
     DortmundWalkSensorProvider, HeadJointRequestProvider, MotionOutputProvider)
 COGNITION_MODULES: tuple[type[Module], ...] = (
-    GameStateProvider, SelfLocator, BallModelProvider, TeammateDataProvider, BehaviourControl,
-    TeamMessageProvider, GcReturnProvider)
+    GameStateProvider, TeammateDataProvider, TeammatesBallProvider, SelfLocator,
+    BallModelProvider, RobotMapProvider, TeamBallModelProvider, TeamRobotMapProvider,
+    BehaviourControl, TeamMessageProvider, GcReturnProvider)
 # The hardware layer's parameter block per perception mode (the rest are module blocks).
 HARDWARE_BLOCKS = {"oracle": "PerceptOracle", "vision": "CameraHardware"}
 
