@@ -368,6 +368,12 @@ class TeamBallModel(Representation):
     own_ball_agrees: bool = True  # the own ball is in the winning cluster (or unknown)
 
 
+class BehaviourStatus(Representation):
+    """What the behaviour decided this frame, for the beliefs and the team message."""
+
+    role: str | None = None  # None: no role (not playing)
+
+
 class HarnessRequests(Representation):
     """What a scenario test asked this robot's simulated hardware to do this cognition
     frame (the world relays it in the SensorFrame); never set in a real match."""

@@ -64,6 +64,7 @@ from robot_agent.modules.cognition.ball_model_provider import BallModelProvider
 from robot_agent.modules.cognition.behaviour_control import BehaviourControl
 from robot_agent.modules.cognition.game_state_provider import GameStateProvider
 from robot_agent.modules.cognition.gc_return_provider import GcReturnProvider
+from robot_agent.modules.cognition.robot_beliefs_provider import RobotBeliefsProvider
 from robot_agent.modules.cognition.robot_map_provider import RobotMapProvider
 from robot_agent.modules.cognition.self_locator import SelfLocator
 from robot_agent.modules.cognition.team_ball_model_provider import TeamBallModelProvider
@@ -90,7 +91,7 @@ DYNAMIC_MOTION_MODULES: tuple[type[Module], ...] = (
 COGNITION_MODULES: tuple[type[Module], ...] = (
     GameStateProvider, TeammateDataProvider, TeammatesBallProvider, SelfLocator,
     BallModelProvider, RobotMapProvider, TeamBallModelProvider, TeamRobotMapProvider,
-    BehaviourControl, TeamMessageProvider, GcReturnProvider)
+    BehaviourControl, RobotBeliefsProvider, TeamMessageProvider, GcReturnProvider)
 # The hardware layer's parameter block per perception mode (the rest are module blocks).
 HARDWARE_BLOCKS = {"oracle": "PerceptOracle", "vision": "CameraHardware"}
 

@@ -15,8 +15,8 @@ composed onto the believed pose): stand when that pose is at the target, kick wh
 at the kick pose (the engine stops, then kicks once; the kick re-arms when the engine is
 back in the walk). Walk targets stay poses relative to the robot now.
 Only the robot's beliefs are used (RobotPose, BallModel, TeammateData, and what its own
-motion engine plans), never truth. Provides the MotionRequest and the RobotBeliefs the
-stack publishes.
+motion engine plans), never truth. Provides the MotionRequest and the role
+(BehaviourStatus).
 """
 
 from __future__ import annotations
@@ -26,11 +26,12 @@ import math
 from msgspec import Struct
 
 from match_runtime.field import attack_direction, kickoff_pose
-from match_runtime.messages import KickRequest, Pose2D, RobotBeliefs
+from match_runtime.messages import KickRequest, Pose2D
 from robot_agent.framework import Inputs, Module, ModuleContext
 from robot_agent.geometry import compose, pose_to_local, to_local, to_parent, wrap_angle
 from robot_agent.representations import (
     BallModel,
+    BehaviourStatus,
     FrameInfo,
     GameState,
     MotionEngineState,
@@ -80,7 +81,7 @@ class BehaviourParameters(Struct, frozen=True, forbid_unknown_fields=True):
 
 class BehaviourControl(Module):
     REQUIRES = (GameState, RobotPose, BallModel, TeammateData, FrameInfo, MotionEngineState)
-    PROVIDES = (MotionRequest, RobotBeliefs)
+    PROVIDES = (MotionRequest, BehaviourStatus)
     Parameters = BehaviourParameters
     DEBUG_OUTPUTS = ("decision",)
 
@@ -97,7 +98,7 @@ class BehaviourControl(Module):
         self._search_since_ms: int | None = None
         self._engine = MotionEngineState()
 
-    def provide(self, inputs: Inputs) -> tuple[MotionRequest, RobotBeliefs]:
+    def provide(self, inputs: Inputs) -> tuple[MotionRequest, BehaviourStatus]:
         game = inputs[GameState]
         pose = inputs[RobotPose]
         ball = inputs[BallModel]
@@ -119,11 +120,7 @@ class BehaviourControl(Module):
         request = _with_head(request, self._head_yaw(pose.pose_field, ball, inputs[TeammateData], now))
         if self.debug_requested("decision"):
             self.debug("decision", self.decision)
-        beliefs = RobotBeliefs(
-            pose_field=pose.pose_field, pose_quality=pose.quality,
-            ball_field_mm=ball.position_field_mm if ball.known else None,
-            ball_age_ms=ball.age_ms, role=role, game_state=game.state)
-        return request, beliefs
+        return request, BehaviourStatus(role=role)
 
     # ----------------------------------------------------------------------- playing
     def _playing(self, pose: Pose2D, ball: BallModel, team: TeammateData, now: int
