@@ -63,7 +63,8 @@ def positions(robots) -> list[tuple[float, float]]:
 
 
 def test_the_own_map_alone_passes_through():
-    (robot,) = team_map(own=[track(1000.0, 500.0, team=2, velocity=(100.0, 0.0), age_ms=100)]).robots
+    own = [track(1000.0, 500.0, team=2, velocity=(100.0, 0.0), age_ms=100)]
+    (robot,) = team_map(own=own).robots
     assert robot.position_field_mm == pytest.approx((1000.0, 500.0))
     assert robot.velocity_field_mmps == (100.0, 0.0)
     assert robot.team == 2 and robot.age_ms == 100 and robot.teammate_player == 0

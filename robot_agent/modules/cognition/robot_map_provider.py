@@ -15,10 +15,10 @@ Per cognition frame: predict every track; associate percepts to tracks greedily 
 Mahalanobis distance (nearest pair first) within a chi-square gate; update; start a
 tentative track from each unassociated percept. A track is reported once a second
 percept confirmed it (``confirm_percepts`` within ``confirm_window_ms``; false positives
-rarely repeat at one place). Its team is the jersey vote's leader by ``team_vote_margin`` votes, else unknown.
-Tracks are dropped when unseen for ``forget_after_ms``, or when they should have been
-seen (in the cameras' field of view about the head yaw, near enough) ``view_misses_to_drop``
-frames in a row; the head yaw is the last motion tick's HeadJointRequest, the one the
+rarely repeat at one place). Its team is the jersey votes' leader by at least
+``team_vote_margin`` votes, else unknown. Tracks are dropped when unseen for
+``forget_after_ms``, or when they should have been seen (in the cameras' field of view
+about the head yaw, near enough) ``view_misses_to_drop`` frames in a row; the head yaw is the last motion tick's HeadJointRequest, the one the
 cameras looked with. No view misses count while the robot is down.
 """
 
@@ -115,7 +115,7 @@ class RobotMapProvider(Module):
         self.P = F @ self.P @ F.transpose(0, 2, 1) + Q
 
     def _perceive(self, percepts, odometry: Pose2D, now: int) -> np.ndarray:
-        """Associate, update and start tracks; which of the (old) tracks were seen."""
+        """Associate, update and start tracks; which tracks (new ones too) were seen."""
         seen = np.zeros(len(self.x), dtype=bool)
         if not percepts:
             return seen

@@ -1,9 +1,10 @@
 """TeamBallModelProvider: the team ball, the own ball and the teammates' balls fused.
 
 The own ball joins the teammates' (team_ball.py) as one more candidate, weighted by its
-age and the own pose quality (ignored below the senders' threshold, as a teammate's), with its filter covariance plus the pose's position
-covariance (its field position inherits the pose's error). ``own_ball_agrees`` says
-whether it is in the winning cluster (True when the own ball is not a candidate).
+age and the own pose quality (left out below the senders' threshold, as a teammate's
+would be), with its filter covariance plus the pose's position covariance (its field
+position inherits the pose's error). ``own_ball_agrees`` says whether it is in the
+winning cluster (True when the own ball is not a candidate).
 """
 
 from __future__ import annotations

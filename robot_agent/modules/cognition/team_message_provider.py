@@ -12,11 +12,13 @@ reports the team's remaining budget at or below the reserve.
 
 Each message carries the robots of the RobotMap as observations, freshest and then
 nearest first, as many as fit the 128 bytes (teamcomm's MAX_OBSERVATIONS), their team as
-seen from the sender's (own, opponent, unknown). They never make a message worth sending.
+seen from the sender's (own, opponent, unknown), added only once a message is due: they
+never make a message worth sending.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -93,6 +95,8 @@ class TeamMessageProvider(Module):
         if not (since >= self.heartbeat_ms
                 or (since >= self.params.min_interval_ms and self._changed(message))):
             return _NOTHING
+        message = dataclasses.replace(message, observations=self._observations(
+            inputs[RobotMap], inputs[RobotPose]))
         try:
             payload = team_message.encode(message)
         except team_message.TeamMessageError as error:  # a bug, never the world's fault
@@ -117,8 +121,7 @@ class TeamMessageProvider(Module):
             theta_rad=pose.pose_field.theta_rad, pose_quality=pose.quality,
             ball_x_mm=bx, ball_y_mm=by, ball_vx_mmps=vx, ball_vy_mmps=vy,
             ball_age_ms=ball.age_ms, fallen=inputs[FallDownState].fallen,
-            role=ROLE_CODES.get(role, 0) if role else 0,
-            observations=self._observations(inputs[RobotMap], pose))
+            role=ROLE_CODES.get(role, 0) if role else 0)
 
     def _observations(self, robot_map: RobotMap, pose: RobotPose
                       ) -> tuple[team_message.RobotObservation, ...]:

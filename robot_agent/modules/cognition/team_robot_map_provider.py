@@ -148,7 +148,8 @@ class TeamRobotMapProvider(Module):
             if since > p.max_age_ms:
                 continue
             quality = min(max(mate.pose_quality, 0.0), 1.0)
-            pose_std = p.teammate_lost_std_mm + quality * (p.teammate_std_mm - p.teammate_lost_std_mm)
+            pose_std = (p.teammate_lost_std_mm
+                        + quality * (p.teammate_std_mm - p.teammate_lost_std_mm))
             variance = grown(pose_std ** 2, since)
             entries.append(_Entry((mate.pose_field.x_mm, mate.pose_field.y_mm),
                                   (variance, 0.0, variance), None, own_team, mate.fallen,
