@@ -25,7 +25,7 @@ from robot_agent.framework import Inputs, Module, SchedulerError
 from robot_agent.geometry import compose, to_local
 from robot_agent.hardware.sensor_frames import merge_skipped_frames
 from robot_agent.modules.cognition.behaviour_control import BehaviourControl
-from robot_agent.representations import MotionRequest, Odometry, RobotPose, Speed2D
+from robot_agent.representations import BehaviourStatus, MotionRequest, Odometry, RobotPose, Speed2D
 from robot_agent.stack import COGNITION_MODULES, RobotStack, StackOutput
 
 CONFIG = MatchConfig()
@@ -218,12 +218,11 @@ class SpinBehaviour(Module):
     """A replacement behaviour behind the same interfaces: always turns left."""
 
     REQUIRES = (RobotPose,)
-    PROVIDES = (MotionRequest, RobotBeliefs)
+    PROVIDES = (MotionRequest, BehaviourStatus)
 
     def provide(self, inputs: Inputs):
-        pose = inputs[RobotPose]
         return (MotionRequest(kind="walk_speed", speed_robot=Speed2D(0.0, 0.0, 1.0)),
-                RobotBeliefs(pose.pose_field, pose.quality, None, -1, "spinner", "playing"))
+                BehaviourStatus(role="spinner"))
 
 
 def test_modules_are_replaced_behind_the_same_interfaces():
@@ -234,5 +233,5 @@ def test_modules_are_replaced_behind_the_same_interfaces():
     assert sum(out.motion.torso_delta_robot.theta_rad for out in outputs[-50:]) > 0.1
     assert outputs[-2].beliefs.role == "spinner"
     without = tuple(cls for cls in COGNITION_MODULES if cls is not BehaviourControl)
-    with pytest.raises(SchedulerError, match="requires RobotBeliefs"):
+    with pytest.raises(SchedulerError, match="requires BehaviourStatus"):
         RobotStack(1, 2, seed=1, config=CONFIG, cognition_modules=without)

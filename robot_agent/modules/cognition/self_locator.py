@@ -96,6 +96,9 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     score_forgetting: float = 0.95  # per frame: evidence of about 20 frames counts
     validity_rate: float = 0.1  # running share of explained percepts: weight of a frame
     switch_margin: float = 2.0  # another hypothesis must score this much better to be best
+    twin_switch_margin: float = 15.0  # ... and the mirror twin of a valid best this much
+    twin_mm: float = 1000.0  # a hypothesis this close to the mirrored best is its twin
+    twin_rad: float = 0.5
     own_half_penalty: float = 3.0  # per frame, in Initial/Ready/Set, for the opponent half
     own_half_margin_mm: float = 500.0
     ball_score_weight: float = 1.0  # the teammates' ball against the own ball percept
@@ -451,21 +454,24 @@ class SelfLocator(Module):
         x, P = h.x, h.P
         matches = []
         for kind, z, R in percepts.points:
-            d2, landmark = self._nearest_point(x, P, z, R, self.model.points[kind])
+            d2, landmark, spread = self._nearest_point(x, P, z, R, self.model.points[kind])
             if d2 <= gate:
                 matches.append((d2, landmark, z, R))
                 explained += 1
-            score -= 0.5 * min(d2, gate)
+            score -= 0.5 * min(d2 + spread, gate)
         if percepts.post_pair is not None:
             zl, Rl, zr, Rr = percepts.post_pair
-            best = min((self._point_d2(x, P, zl, Rl, goal[0]) + self._point_d2(x, P, zr, Rr, goal[1]),
-                        index) for index, goal in enumerate(self.model.goals))
-            d2, index = best
+            fits = []
+            for index, goal in enumerate(self.model.goals):
+                left_fit = self._nearest_point(x, P, zl, Rl, goal[0][None, :])
+                right_fit = self._nearest_point(x, P, zr, Rr, goal[1][None, :])
+                fits.append((left_fit[0] + right_fit[0], left_fit[2] + right_fit[2], index))
+            d2, spread, index = min(fits)
             if d2 <= 2 * gate:
                 goal = self.model.goals[index]
                 matches += [(d2 / 2, goal[0], zl, Rl), (d2 / 2, goal[1], zr, Rr)]
                 explained += 2
-            score -= min(d2, 2 * gate)
+            score -= 0.5 * min(d2 + spread, 2 * gate)
         matches.sort(key=lambda m: float(m[2] @ m[2]))
         for d2, landmark, z, R in matches[: p.max_point_updates]:
             out.landmarks.append(landmark)
@@ -473,12 +479,12 @@ class SelfLocator(Module):
             out.point_R.append(R)
         line_matches = []
         for start, end, var in percepts.lines:
-            d2, line = self._nearest_line(x, P, start, end, var)
+            d2, line, spread = self._nearest_line(x, P, start, end, var)
             if d2 <= gate:
                 line_matches.append((float(np.linalg.norm(start) + np.linalg.norm(end)), start,
                                      end, var, line))
                 explained += 1
-            score -= 0.5 * min(d2, gate)
+            score -= 0.5 * min(d2 + spread, gate)
         line_matches.sort(key=lambda m: m[0])
         lines = self.model.lines
         for _, start, end, var, line in line_matches[: p.max_line_updates]:
@@ -498,14 +504,11 @@ class SelfLocator(Module):
         return out, score, explained
 
     @staticmethod
-    def _point_d2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
-                  landmark: np.ndarray) -> float:
-        return SelfLocator._nearest_point(x, P, z, R, landmark[None, :])[0]
-
-    @staticmethod
     def _nearest_point(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
-                       landmarks: np.ndarray) -> tuple[float, np.ndarray]:
-        """Smallest Mahalanobis distance^2 of ``z`` to one of ``landmarks`` (linearized)."""
+                       landmarks: np.ndarray) -> tuple[float, np.ndarray, float]:
+        """Smallest Mahalanobis distance^2 of ``z`` to one of ``landmarks`` (linearized), that
+        landmark, and log(det S / det R): what the hypothesis' own spread costs in the score
+        (a vague hypothesis must not fit better than a sharp one)."""
         c, s = math.cos(x[2]), math.sin(x[2])
         d = landmarks - x[:2]
         ex = c * d[:, 0] + s * d[:, 1]
@@ -518,10 +521,12 @@ class SelfLocator(Module):
         a, b, e = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
         distance = (e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * e - b * b)
         best = int(np.argmin(distance))
-        return float(distance[best]), landmarks[best]
+        det_S = a[best] * e[best] - b[best] * b[best]
+        spread = math.log(det_S / (R[0, 0] * R[1, 1] - R[0, 1] * R[0, 1]))
+        return float(distance[best]), landmarks[best], spread
 
     def _nearest_line(self, x: np.ndarray, P: np.ndarray, start: np.ndarray, end: np.ndarray,
-                      var: np.ndarray) -> tuple[float, int]:
+                      var: np.ndarray) -> tuple[float, int, float]:
         """Mahalanobis distance^2 of a seen segment to the best field line (both end points
         onto the line), and that line's index; lines of another direction or beyond the
         segment's reach are not candidates."""
@@ -536,7 +541,7 @@ class SelfLocator(Module):
                 & (along.min(axis=1) >= lines.extent[:, 0] - margin)
                 & (along.max(axis=1) <= lines.extent[:, 1] + margin))
         if not near.any():
-            return math.inf, -1
+            return math.inf, -1, 0.0
         index = np.flatnonzero(near)
         n = lines.normal[index]  # (k, 2)
         r = np.stack([n @ e for e in ends], axis=1) - lines.offset[index, None]  # (k, 2)
@@ -549,7 +554,8 @@ class SelfLocator(Module):
         y0, y1 = r[:, 0], r[:, 1]
         distance = (e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * e - b * b)
         best = int(np.argmin(distance))
-        return float(distance[best]), int(index[best])
+        spread = math.log((a[best] * e[best] - b[best] * b[best]) / (var[0] * var[1]))
+        return float(distance[best]), int(index[best]), spread
 
     def _ball_fit(self, h: Hypothesis, balls, teammates_ball):
         """The own ball percept that best fits the teammates' ball under ``h``: its
@@ -560,17 +566,22 @@ class SelfLocator(Module):
         cov_robot = rotation @ cov_field @ rotation.T
         best = None
         for z, R in balls:
-            d2, _ = self._nearest_point(h.x, h.P, z, R + cov_robot, position[None, :])
+            d2, _, _ = self._nearest_point(h.x, h.P, z, R + cov_robot, position[None, :])
             if best is None or d2 < best[0]:
                 best = (d2, z, R + cov_robot)
         return best[0], best[1], best[2], position
 
     # ----------------------------------------------------------------------- best, spawn
     def _choose_best(self, now: int, teammates_ball, percepts: _Percepts) -> None:
+        p = self.params
         scores = [h.score for h in self.hypotheses]
         candidate = int(np.argmax(scores))
-        if self.best >= len(self.hypotheses) or \
-                scores[candidate] > scores[self.best] + self.params.switch_margin:
+        current = self.hypotheses[self.best]
+        twin = self._near(_mirrored(current.x), self.hypotheses[candidate].x,
+                          p.twin_mm, p.twin_rad)
+        margin = p.twin_switch_margin if twin and current.validity >= p.spawn_validity \
+            else p.switch_margin
+        if scores[candidate] > scores[self.best] + margin:
             self.best = candidate
         if teammates_ball is not None and percepts.balls:
             h = self.hypotheses[self.best]
@@ -617,8 +628,12 @@ class SelfLocator(Module):
 
     def _represented(self, x: np.ndarray) -> bool:
         p = self.params
-        return any(math.hypot(h.x[0] - x[0], h.x[1] - x[1]) < p.merge_mm
-                   and abs(wrap_angle(h.x[2] - x[2])) < p.merge_rad for h in self.hypotheses)
+        return any(self._near(h.x, x, p.merge_mm, p.merge_rad) for h in self.hypotheses)
+
+    @staticmethod
+    def _near(a: np.ndarray, b: np.ndarray, distance_mm: float, angle_rad: float) -> bool:
+        return (math.hypot(a[0] - b[0], a[1] - b[1]) < distance_mm
+                and abs(wrap_angle(a[2] - b[2])) < angle_rad)
 
     def _remember(self, percepts: _Percepts, inputs: Inputs, now: int, odometry: Pose2D) -> None:
         """Buffer this frame's features with the odometry they were seen at."""
@@ -664,8 +679,7 @@ class SelfLocator(Module):
             h = self.hypotheses[i]
             if h is not best and h.score < best.score - p.prune_margin:
                 continue
-            if any(math.hypot(k.x[0] - h.x[0], k.x[1] - h.x[1]) < p.merge_mm
-                   and abs(wrap_angle(k.x[2] - h.x[2])) < p.merge_rad for k in kept):
+            if any(self._near(k.x, h.x, p.merge_mm, p.merge_rad) for k in kept):
                 continue
             kept.append(h)
             if len(kept) >= p.max_hypotheses:
