@@ -1,7 +1,8 @@
 """Simulated Nao cameras on cognition ticks: rendered images plus the robot's own camera model.
 
 On every cognition tick (30 Hz) with a scene snapshot, the camera renderer draws the
-scene from the snapshot (own pose, ball, other robots, head yaw and pitch, torso height).
+scene from the snapshot (own pose, ball, other robots, head yaw and pitch, torso height);
+the images say whether the snapshot has the field features switched off.
 Which cameras: ``"alternate"`` (default) takes the top camera on one cognition tick and
 the bottom camera on the next, as a Nao whose vision handles one image per cycle (15 Hz
 per camera); ``"both"`` renders both every tick (30 Hz each, twice the render cost).
@@ -51,10 +52,15 @@ class CameraImage(Struct, frozen=True):
 
 
 class CameraImages(Representation):
-    """The images of this cognition tick (none without a snapshot or joint angles)."""
+    """The images of this cognition tick (none without a snapshot or joint angles).
+
+    ``field_features_visible`` False: a scenario test switched the field features off,
+    so the vision reports no goal posts, lines, crossings, centre circle or penalty mark
+    from these images (the ball and robots stay)."""
 
     images: tuple[CameraImage, ...] = ()
     time_ms: int = 0  # sim time the images were taken
+    field_features_visible: bool = True
 
 
 class CameraHardwareParameters(Struct, frozen=True, forbid_unknown_fields=True):
@@ -108,4 +114,5 @@ class CameraHardware:
                                               joints[_HEAD_PITCH], torso_height_mm, roll_rad,
                                               pitch_rad)
             images.append(CameraImage(camera, self.renderer.render(scene, camera, self.rng), model))
-        return CameraImages(images=tuple(images), time_ms=frame.sim_time_ms)
+        return CameraImages(images=tuple(images), time_ms=frame.sim_time_ms,
+                            field_features_visible=snapshot.field_features_visible)

@@ -7,8 +7,10 @@ game-controller packets and team messages are buffered like
 a socket and handed over on the next cognition tick. On cognition ticks it also turns the
 scene snapshot into what the robot's perception starts from: with ``--perception oracle``
 the noisy percepts of the PerceptOracle, with ``--perception vision`` the rendered camera
-images (CameraHardware) that the vision modules of the cognition cycle process. It is the
-only code above the world that sees the snapshot; nothing it returns carries ground truth.
+images (CameraHardware) that the vision modules of the cognition cycle process; both
+leave out the field features when the scene says they are switched off. It also hands
+over what a scenario test asked of this robot (HarnessRequests). It is the only code
+above the world that sees the snapshot; nothing it returns carries ground truth.
 """
 
 from __future__ import annotations
@@ -19,23 +21,18 @@ from match_runtime.messages import SensorFrame, TeamMessageDelivery
 from robot_agent.hardware.percept_oracle import PerceptOracle
 from robot_agent.motion_engine.provider import motion_sensor_data
 from robot_agent.representations import (
-    BallPercepts,
     FallDownState,
     FrameInfo,
     GameControllerPackets,
-    GoalPostPercepts,
-    LineCrossingPercepts,
+    HarnessRequests,
     MotionSensorData,
     ReceivedTeamMessages,
-    RobotPercepts,
 )
 
 if TYPE_CHECKING:  # the camera brings the vision kernels (numba): imported only with vision
     from robot_agent.hardware.camera_hardware import CameraHardware
 
-_ORACLE_PERCEPTS: tuple[type, ...] = (BallPercepts, GoalPostPercepts, LineCrossingPercepts,
-                                      RobotPercepts)
-_NO_PERCEPTS = tuple(kind() for kind in _ORACLE_PERCEPTS)
+_NO_PERCEPTS = tuple(kind() for kind in PerceptOracle.PROVIDES)
 
 
 class SimHardware:
@@ -47,8 +44,7 @@ class SimHardware:
         self._oracle = isinstance(perception, PerceptOracle)
         # Provided on cognition ticks only.
         self.cognition_provides: tuple[type, ...] = (
-            GameControllerPackets, ReceivedTeamMessages,
-            *(_ORACLE_PERCEPTS if self._oracle else perception.PROVIDES))
+            GameControllerPackets, ReceivedTeamMessages, HarnessRequests, *perception.PROVIDES)
         self._gc_packets: list[bytes] = []
         self._team_messages: list[TeamMessageDelivery] = []
         self._upright = FallDownState(fallen=False)
@@ -62,12 +58,13 @@ class SimHardware:
         self._team_messages.extend(frame.team_messages)
         if not frame.cognition:
             return tick
-        gc = GameControllerPackets(packets=tuple(self._gc_packets))
-        team = ReceivedTeamMessages(messages=tuple(self._team_messages))
+        cognition = (GameControllerPackets(packets=tuple(self._gc_packets)),
+                     ReceivedTeamMessages(messages=tuple(self._team_messages)),
+                     HarnessRequests(mirror_belief=frame.mirror_belief))
         self._gc_packets.clear()
         self._team_messages.clear()
         if not self._oracle:
-            return tick + (gc, team, self.perception.capture(frame))
+            return tick + cognition + (self.perception.capture(frame),)
         percepts = _NO_PERCEPTS if frame.snapshot is None else \
             self.perception.perceive(frame.snapshot)
-        return tick + (gc, team) + percepts
+        return tick + cognition + percepts

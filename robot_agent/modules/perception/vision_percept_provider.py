@@ -3,7 +3,8 @@
 Runs robot_agent.vision.pipeline on every image of the tick (one camera per tick when the
 cameras alternate, both otherwise) and merges the percepts: balls, posts, crossings,
 robots and lines of both images are kept, of two centre circles or penalty marks the one
-with the smaller covariance. All percepts are in the robot frame. Debug output
+with the smaller covariance. Images marked without field features (a scenario test's
+switch) give the ball and robots only. All percepts are in the robot frame. Debug output
 ``image_layer``: per camera, the image with scan samples, field boundary and percepts
 drawn on it, computed only when someone subscribed.
 """
@@ -83,7 +84,8 @@ class VisionPerceptProvider(Module):
         self.pipeline = VisionPipeline(params.vision, params.classifier)
 
     def provide(self, inputs: Inputs):
-        images = inputs[CameraImages].images
+        captured = inputs[CameraImages]
+        images = captured.images
         layer = self.debug_requested("image_layer")
         results = [self.pipeline.process(image.image_bgr, image.camera_model, debug=layer)
                    for image in images]
@@ -92,5 +94,8 @@ class VisionPerceptProvider(Module):
                 image.camera: draw_debug_layer(image.image_bgr, result, image.camera_model)
                 for image, result in zip(images, results)})
         merged = merge_percepts(results) if results else VisionPercepts()
+        if not captured.field_features_visible:
+            return (merged.balls, GoalPostPercepts(), LineCrossingPercepts(), merged.robots,
+                    FieldLinePercepts(), CenterCirclePercepts(), PenaltyMarkPercepts())
         return (merged.balls, merged.goal_posts, merged.crossings, merged.robots, merged.lines,
                 merged.circle, merged.penalty_mark)
