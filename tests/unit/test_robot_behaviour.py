@@ -1,4 +1,4 @@
-"""BehaviourControl, Drake-style: fixed inputs, check the MotionRequest and beliefs."""
+"""BehaviourControl, Drake-style: fixed inputs, check the MotionRequest and the role."""
 
 from __future__ import annotations
 
@@ -62,10 +62,10 @@ def _mate(player: int, pose_xy, ball_xy, time_ms: int = 10_000) -> Teammate:
 @pytest.mark.parametrize("state, penalty", [("initial", 0), ("set", 0), ("finished", 0),
                                             ("standby", 0), ("playing", 5), ("ready", 5)])
 def test_stands_outside_play_and_when_penalized(state, penalty):
-    request, beliefs = _decide(_behaviour(), Pose2D(-1000.0, 0.0, 0.0), (0.0, 0.0), state=state,
+    request, status = _decide(_behaviour(), Pose2D(-1000.0, 0.0, 0.0), (0.0, 0.0), state=state,
                                penalty=penalty)
     assert request.kind == "stand"
-    assert beliefs.game_state == state
+    assert status.role is None
 
 
 def test_ready_walks_to_the_kickoff_pose_then_stands():
@@ -98,12 +98,12 @@ def test_stands_when_the_walk_will_end_at_the_target_not_when_passing_it():
 
 def test_keeper_guards_the_goal_facing_the_ball():
     pose = Pose2D(-4150.0, 400.0, 0.0)  # close to its spot: turns to its final heading
-    request, beliefs = _decide(_behaviour(player=1), pose, (-2000.0, 1200.0))
+    request, status = _decide(_behaviour(player=1), pose, (-2000.0, 1200.0))
     target = _target_field(pose, request)
     assert target.x_mm == pytest.approx(-FIELD.half_length_mm + 300.0)
     assert 0.0 < target.y_mm <= FIELD.goal_inner_width_mm / 2
     assert target.theta_rad == pytest.approx(math.atan2(1200.0 - target.y_mm, -2000.0 - target.x_mm))
-    assert beliefs.role == "keeper"
+    assert status.role == "keeper"
 
 
 def _kick_pose(ball, foot: float = 1.0) -> Pose2D:
@@ -117,11 +117,11 @@ def _kick_pose(ball, foot: float = 1.0) -> Pose2D:
 def test_striker_approaches_the_kick_pose_behind_the_ball():
     pose = Pose2D(-2000.0, -1500.0, 0.0)
     ball = (0.0, 0.0)
-    request, beliefs = _decide(_behaviour(), pose, ball)
+    request, status = _decide(_behaviour(), pose, ball)
     target = _target_field(pose, request)
     # behind the ball on the goal line, the ball before the left foot (robot right of it)
     assert (target.x_mm, target.y_mm) == pytest.approx((-155.0, -60.0))
-    assert beliefs.role == "striker"
+    assert status.role == "striker"
     assert request.head_yaw_rad == pytest.approx(math.atan2(1500.0, 2000.0))  # looks at the ball
 
 
@@ -171,8 +171,8 @@ def test_the_teammate_closer_to_the_ball_strikes_and_hysteresis_keeps_the_strike
     pose = Pose2D(-2000.0, 0.0, 0.0)
     ball = (0.0, 0.0)
     close_mate = _mate(3, (-500.0, 0.0), ball)
-    request, beliefs = _decide(_behaviour(), pose, ball, teammates=[close_mate])
-    assert beliefs.role == "supporter"
+    request, status = _decide(_behaviour(), pose, ball, teammates=[close_mate])
+    assert status.role == "supporter"
     target = _target_field(pose, request)
     assert target.x_mm == pytest.approx(-1500.0)  # behind the ball, towards the own goal
 
@@ -187,8 +187,8 @@ def test_the_teammate_closer_to_the_ball_strikes_and_hysteresis_keeps_the_strike
 def test_teammates_ball_is_used_when_the_own_is_lost():
     pose = Pose2D(-2000.0, 0.0, 0.0)
     mate = _mate(3, (3500.0, 3000.0), (1000.0, 0.0))  # further from the ball than this robot
-    request, beliefs = _decide(_behaviour(), pose, None, teammates=[mate])
-    assert beliefs.role == "striker" and beliefs.ball_field_mm is None
+    request, status = _decide(_behaviour(), pose, None, teammates=[mate])
+    assert status.role == "striker"
     target = _target_field(pose, request)
     assert (target.x_mm, target.y_mm) == pytest.approx((845.0, -60.0))  # kick pose
     assert request.head_yaw_rad == pytest.approx(0.0)  # looks towards the team ball
@@ -199,11 +199,10 @@ def test_without_any_ball_the_striker_scans_then_turns():
     pose = Pose2D(-2000.0, 0.0, 0.0)
     yaws = []
     for time_ms in range(0, 4000, 500):
-        request, beliefs = _decide(behaviour, pose, None, time_ms=time_ms)
+        request, status = _decide(behaviour, pose, None, time_ms=time_ms)
         yaws.append(request.head_yaw_rad)
         assert request.kind == "stand"  # looks around first
     assert max(yaws) == pytest.approx(1.0) and min(yaws) == pytest.approx(-1.0)
-    assert beliefs.ball_age_ms == -1 and beliefs.ball_field_mm is None
     request, _ = _decide(behaviour, pose, None, time_ms=4000)
     assert request.kind == "walk_speed" and request.speed_robot.theta_radps > 0.0
 
@@ -211,9 +210,8 @@ def test_without_any_ball_the_striker_scans_then_turns():
 def test_old_own_ball_counts_as_lost_and_the_search_turns_towards_it():
     behaviour = _behaviour()
     pose = Pose2D(-2000.0, 0.0, 0.0)
-    request, beliefs = _decide(behaviour, pose, (-1500.0, -1000.0), ball_age_ms=5000, time_ms=0)
+    request, status = _decide(behaviour, pose, (-1500.0, -1000.0), ball_age_ms=5000, time_ms=0)
     assert request.kind == "stand" and behaviour.decision == "search_look"
-    assert beliefs.ball_field_mm == (-1500.0, -1000.0) and beliefs.ball_age_ms == 5000
     request, _ = _decide(behaviour, pose, (-1500.0, -1000.0), ball_age_ms=9000, time_ms=4000)
     assert request.kind == "walk_speed" and request.speed_robot.theta_radps < 0.0  # to the right
 
