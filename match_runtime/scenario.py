@@ -1,8 +1,10 @@
 """Scenario-test API: a real multi-process lockstep match driven tick by tick.
 
-The world starts paused; the test sets robots, ball and game state, then steps the
-match or runs it until a condition holds, injects faults (teleports, kills, restarts,
-loss and delay) and reads ground truth and every robot's published beliefs.
+The world starts paused; the test sets robots, ball and game state (a whole scene in one
+tick, penalties through the game controller), then steps the match or runs it until a
+condition holds, injects faults (teleports, kills, restarts, loss and delay, hidden field
+features, a mirrored pose belief) and reads ground truth and every robot's published
+beliefs.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Callable
 
 import msgspec
 
+from game_controller.commands import GcPenalize, GcUnpenalize
 from match_runtime import messages as m
 from match_runtime.config import MOTION_TICK_MS, MatchConfig, parse_players
 from match_runtime.launcher import MatchSupervisor
@@ -66,8 +69,34 @@ class ScenarioMatch:
     def place_ball(self, x_mm: float, y_mm: float, vx_mmps: float = 0.0, vy_mmps: float = 0.0) -> None:
         self.control(m.PlaceBall(x_mm, y_mm, vx_mmps, vy_mmps))
 
+    def place_scene(self, robots: dict[tuple[int, int], tuple[float, float, float]],
+                    ball: tuple[float, float] | None = None) -> None:
+        """Teleport robots ((team, player) -> (x mm, y mm, theta rad), field frame) and place
+        the ball at rest, all in the same tick."""
+        self.control(m.PlaceScene([m.TeleportRobot(team, player, m.Pose2D(*pose))
+                                   for (team, player), pose in robots.items()],
+                                  None if ball is None else m.PlaceBall(*ball)))
+
+    def set_field_features(self, team: int, player: int, visible: bool) -> None:
+        """From now on the robot perceives field lines, crossings, circle, penalty marks and
+        goal posts (``visible``) or only the ball and robots."""
+        self.control(m.SetFieldFeatures(team, player, visible))
+
+    def mirror_belief(self, team: int, player: int) -> None:
+        """The robot mirrors its pose belief through the field centre in its next cognition cycle."""
+        self.control(m.MirrorBelief(team, player))
+
     def set_game_state(self, state: str, kicking_team: int = 0) -> None:
         self.control(m.SetGameState(state, kicking_team))
+
+    def penalize(self, team: int, player: int, penalty: str = "manual") -> None:
+        """Penalize a robot in the game controller (``game_controller.profile.PENALTY_NAMES``;
+        ``manual`` keeps it in place, in every state); takes effect at the next tick."""
+        self.control(GcPenalize(team, player, penalty))
+
+    def unpenalize(self, team: int, player: int) -> None:
+        """Lift the robot's penalty in the game controller at the next tick."""
+        self.control(GcUnpenalize(team, player))
 
     def set_channel(self, loss: float | None = None, delay_ms: int | None = None) -> None:
         self.control(m.SetChannel(loss, delay_ms))

@@ -40,6 +40,7 @@ from teamcomm.team_message import TeamMessageError
 from teamcomm.team_message import decode as decode_team_message
 from world_sim.channel import ChannelModel, match_channel_config
 from world_sim.nao_model import JOINT_INDEX
+from world_sim.odometry_slip import OdometrySlipParams
 from world_sim.physics import PhysicsParams, PhysicsWorld
 from world_sim.referee_facts import RefereeFactsTracker, RobotFactsTracker
 
@@ -50,6 +51,8 @@ STATUS_EVERY_TICKS = 100  # status line and log flush once per sim second
 REALTIME_MAX_BEHIND_S = 0.5  # realtime: re-anchor the pacing when this far behind
 GC = (0, 0)
 GC_COMMAND_TYPES = typing.get_args(m.GcCommand)
+# control requests addressed to one robot (refused for a robot not in the match)
+ROBOT_REQUEST_TYPES = (m.TeleportRobot, m.PushRobot, m.PressChestButton, m.SetFieldFeatures, m.MirrorBelief)
 
 EXIT_OK = 0
 EXIT_STARTUP_TIMEOUT = 3
@@ -86,7 +89,10 @@ class WorldServer:
         self.session = session
         self.keys = KeySpace(config.match_id)
         self.robot_ids = config.robots()
-        self.physics = PhysicsWorld(self.robot_ids, PhysicsParams(fidelity=config.physics), seed=config.seed)
+        # a match's kinematic bodies slip as the DART Nao does (its odometry is not the truth)
+        self.physics = PhysicsWorld(self.robot_ids, PhysicsParams(fidelity=config.physics,
+                                                                  odometry_slip=OdometrySlipParams()),
+                                    seed=config.seed)
         self.facts_tracker = RefereeFactsTracker()
         self.robot_facts = RobotFactsTracker()
         self.gc_summary = GcSummaryBuilder(config.rules)
@@ -120,6 +126,8 @@ class WorldServer:
         self._team_messages_sent = [0, 0]
         self._team_message_sizes: list[list[int]] = [[], []]
         self._chest_presses = {rid: 0 for rid in self.robot_ids}
+        self._field_features_visible = {rid: True for rid in self.robot_ids}  # SetFieldFeatures
+        self._mirror_belief: set[tuple[int, int]] = set()  # MirrorBelief: in the next cognition frame
         self._wall_start = time.monotonic()
         for team, player in self.robot_ids:
             self.physics.set_robot_pose(team, player, sideline_pose(team, player))
@@ -282,12 +290,16 @@ class WorldServer:
                 head_yaw_rad=head_yaw,
                 ball_field_mm=self.truth.ball_field_mm, robots=others,
                 head_pitch_rad=float(head_pitch),
-                torso_height_mm=self.physics.torso_height_m(*rid) * 1000.0)
+                torso_height_mm=self.physics.torso_height_m(*rid) * 1000.0,
+                field_features_visible=self._field_features_visible[rid])
+        mirror = cognition and rid in self._mirror_belief
+        if mirror:
+            self._mirror_belief.discard(rid)
         presses, self._chest_presses[rid] = self._chest_presses[rid], 0
         readings = self.physics.sensors(*rid)
         return m.SensorFrame(self.tick, self.sim_time_ms, cognition, self.physics.is_fallen(*rid),
                              team_messages, gc_packets, snapshot, **readings.frame_fields(),
-                             chest_button_presses=presses)
+                             chest_button_presses=presses, mirror_belief=mirror)
 
     def _due(self, pending: list[tuple[int, Any]]) -> tuple[list[Any], list[tuple[int, Any]]]:
         now = self.sim_time_ms
@@ -445,6 +457,17 @@ class WorldServer:
         return truth
 
     # ------------------------------------------------------------------ control
+    def _unknown_robot(self, request: Any) -> str | None:
+        """Why a request for a robot cannot be applied (a robot not in this match), else None."""
+        if isinstance(request, m.PlaceScene):
+            addressed = request.robots
+        elif isinstance(request, ROBOT_REQUEST_TYPES):
+            addressed = [request]
+        else:
+            return None
+        unknown = [f"{r.team}.{r.player}" for r in addressed if (r.team, r.player) not in self.robot_ids]
+        return f"no robot {', '.join(unknown)} in this match" if unknown else None
+
     def _apply_controls(self) -> None:
         while True:
             try:
@@ -452,6 +475,10 @@ class WorldServer:
             except queue.Empty:
                 return
             self._record(self.keys.world_control, request)
+            refusal = self._unknown_robot(request)
+            if refusal is not None:
+                self._reply(query, False, refusal)
+                continue
             if isinstance(request, m.Pause):
                 self.paused = True
             elif isinstance(request, m.Resume):
@@ -470,17 +497,18 @@ class WorldServer:
             elif isinstance(request, (m.SetGameState, *GC_COMMAND_TYPES)):
                 self._gc_commands.append(request)  # relayed inside the next GcInput
             elif isinstance(request, m.PressChestButton):
-                if (request.team, request.player) not in self._chest_presses:
-                    self._reply(query, False, f"no robot {request.team}.{request.player}")
-                    continue
                 self._chest_presses[(request.team, request.player)] += 1
             elif isinstance(request, m.PushRobot):
-                if (request.team, request.player) not in self.participants or request.team == 0:
-                    self._reply(query, False, f"no robot {request.team}.{request.player}")
-                    continue
                 self.physics.push_robot(request.team, request.player, request.impulse_x_ns, request.impulse_y_ns)
-            else:
-                self._apply_placement(request)
+            elif isinstance(request, m.SetFieldFeatures):
+                self._field_features_visible[(request.team, request.player)] = request.visible
+            elif isinstance(request, m.MirrorBelief):
+                self._mirror_belief.add((request.team, request.player))
+            else:  # TeleportRobot, PlaceBall, or a PlaceScene: all of its placements now
+                scene = request.robots + [request.ball] if isinstance(request, m.PlaceScene) else [request]
+                for placement in scene:
+                    if placement is not None:
+                        self._apply_placement(placement)
                 if self.truth is not None:
                     self._publish_truth()
             self._reply(query, True, "applied")
