@@ -25,9 +25,9 @@ Model
   the commanded torso displacement, perturbed by the robot's odometry slip
   (``world_sim.odometry_slip``, ``PhysicsParams.odometry_slip``: scale errors, noise and a
   heading drift, so the robot's odometry of its plan is not the truth; off by default,
-  on in matches), becomes a constant
-  field-frame velocity, which the servo tracks unless a contact (ball, post, net, another
-  robot) resists with more than the limit. Teleports bypass the slip. So a robot pushes the ball, is stopped by posts and nets, two robots walking
+  on in matches; teleports bypass it), becomes a constant field-frame velocity, which the
+  servo tracks unless a contact (ball, post, net, another robot) resists with more than
+  the limit. So a robot pushes the ball, is stopped by posts and nets, two robots walking
   head-on stall, and a robot walking into a standing one pushes it (at about half speed).
   Robot contacts are frictionless by default (robots slide along each other and along
   posts; it also keeps DART's contact problems small).
@@ -269,7 +269,8 @@ class PhysicsWorld:
     """The simulated field: static goals, the ball and one body (kinematic) or one
     articulated Nao (dynamic) per robot.
 
-    ``seed`` seeds the sensor noise: one generator per robot, spawned in ``robots`` order.
+    ``seed`` seeds the sensor noise (one generator per robot, spawned in ``robots`` order)
+    and the odometry slip (one generator per team and player, whatever the order).
     """
 
     def __init__(self, robots: list[tuple[int, int]], params: PhysicsParams | None = None,
