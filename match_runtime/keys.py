@@ -69,6 +69,11 @@ class KeySpace:
     def robot_hello(self, team: int, player: int) -> str:
         return f"{self.prefix}/robot/{team}/{player}/hello"
 
+    def robot_timings(self, team: int, player: int) -> str:
+        """Log channel (wall clock): the module timings a robot's answer carries once per
+        sim second, recorded by the world apart from the answer."""
+        return f"{self.prefix}/robot/{team}/{player}/timings"
+
     @property
     def robot_answer_any(self) -> str:
         return f"{self.prefix}/robot/*/*/answer"

@@ -126,6 +126,25 @@ class RobotBeliefs(Struct, frozen=True):
     robots: list[tuple[float, float, int]] = []  # tracked robots: x mm, y mm, team (0 unknown)
 
 
+class WindowTiming(Struct, array_like=True, frozen=True):
+    """Run times of one module over a window (wall-clock ms)."""
+
+    mean_ms: float
+    max_ms: float
+    runs: int
+
+
+class RobotTimings(Struct, frozen=True):
+    """Run times of a robot's modules over one sim second (wall-clock ms of each run, as
+    the stack's scheduler measures it): wall-clock data, recorded outside the log digest."""
+
+    start_ms: int  # sim time of the window's first tick
+    end_ms: int  # sim time of its last tick
+    cycles: dict[str, dict[str, WindowTiming]]  # "hardware", "motion", "cognition" -> module
+    cognition_frames_ms: dict[str, list[float]] = {}  # cognition module -> ms of each
+    # cognition frame of the window, in order (every module runs in every frame)
+
+
 class RobotAnswer(Struct, frozen=True):
     tick: int
     team: int
@@ -136,6 +155,7 @@ class RobotAnswer(Struct, frozen=True):
     gc_return: bytes | None  # RoboCupGameControlReturnData
     beliefs: RobotBeliefs | None
     dropped: dict[str, int]  # cumulative malformed messages per key, seen by this robot
+    timings: RobotTimings | None = None  # the last sim second's, on its first tick after it
 
 
 # --------------------------------------------------------------------------- world <-> gc

@@ -368,7 +368,11 @@ class WorldServer:
             if answer is None:
                 continue
             if participant.fresh is not None:
-                self._record(self.keys.robot_answer(*rid), answer)
+                recorded = answer
+                if answer.timings is not None:  # wall-clock figures: a channel of their own, outside the digest
+                    self._record(self.keys.robot_timings(*rid), answer.timings, wall_clock=True)
+                    recorded = msgspec.structs.replace(answer, timings=None)
+                self._record(self.keys.robot_answer(*rid), recorded)
                 if answer.beliefs is not None:
                     participant.cognition_cycles += 1
                     with self._lock:
