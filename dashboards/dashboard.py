@@ -11,6 +11,8 @@ dashboard`` on the dashboard, the other page is one link away):
 * ``/api/meta``         match id, robots, which control requests the world accepts
 * ``/api/control``      POST ``{"type": "SetChannel", "loss": 0.5}`` and the like: sent to
                         the world's control queryable, the world's reply comes back
+* ``/api/layers``       GET the 3D belief layers that are on; POST ``{"hypotheses": false}``
+                        (the 3D page reports its visibility toggles)
 
 A pump thread builds a frame at most ``VIEW_FPS`` times a second from the newest data
 (``LiveObserver``); nothing the pages do reaches back into the match except the
@@ -33,7 +35,7 @@ import zenoh
 from dashboards import model
 from dashboards.live import CONTROL_TYPES, LiveObserver
 from dashboards.scene3d import Scene3D
-from dashboards.web import CommandHub, HttpError, LatestValue, Request, WebServer, fps_arg
+from dashboards.web import CommandHub, HttpError, LatestValue, Request, WebServer, fps_arg, json_call
 from match_runtime import codec
 from match_runtime import messages as m
 from match_runtime.config import MOTION_TICK_MS, MatchConfig
@@ -45,6 +47,7 @@ log = logging.getLogger(__name__)
 VIEW_FPS = 10.0  # 3D redraws per second while a browser shows the scene
 IDLE_FPS = 2.0  # ... and while none does (the scene stays current for the next one)
 DASHBOARD_HZ = 4.0  # dashboard updates per second
+BELIEF_LAYERS_HZ = 5.0  # 3D belief layers (hypotheses, ellipses, team balls, tracked robots) per second
 STEP_WALL_S_PER_TICK = 0.2
 PENALIZE_TYPES = (("GcPenalize", "GcUnpenalize"), ("Penalize", "Unpenalize"), ("PenalizeRobot", "UnpenalizeRobot"))
 
@@ -73,7 +76,7 @@ class LiveServer:
         detail = detail or ("full" if start_page == "dashboard" else "light")
         self.observer = LiveObserver(session, config, poll_world=poll_world, detail=detail)
         self.hub = CommandHub()
-        self.scene = Scene3D(self.hub)
+        self.scene = Scene3D(self.hub, belief_interval_s=1.0 / BELIEF_LAYERS_HZ)
         self.state = LatestValue()
         self.stop_event = threading.Event()
         self.channel_set_here: dict | None = None
@@ -89,6 +92,8 @@ class LiveServer:
         web.route("GET", "/api/state", lambda _r: self._frame())
         web.route("GET", "/api/meta", lambda _r: self.meta())
         web.route("POST", "/api/control", self._control)
+        web.route("GET", "/api/layers", lambda _r: dict(self.scene.layers))
+        web.route("POST", "/api/layers", lambda r: json_call(self.scene.set_layers, r))
         self.start_page = start_page
 
     @property

@@ -293,7 +293,7 @@ class LiveObserver:
             "t": truth.sim_time_ms if truth is not None else None,
             "tick": truth.tick if truth is not None else None,
             "ball": [truth.ball_field_mm.x, truth.ball_field_mm.y, truth.ball_field_mm.z] if truth else None,
-            "robots": robots, "links": links, "gc": packet,
+            "robots": robots, "team_balls": model.team_balls(robots), "links": links, "gc": packet,
             "gc_packet_tick": self.gc_packet_tick,
             "score": gc["score"] if gc else None, "game_state": gc["state"] if gc else None,
             "status": status, "world": world,

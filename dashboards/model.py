@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import bisect
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +21,7 @@ LIT_MS = 1000  # a team-message link stays lit (or red) this long after the even
 OVERDUE_MS = 2000  # a team message not delivered within this (or 2x the largest delay seen) is lost
 ROBOT_TOPICS = ("sensors", "answer", "hello")  # per-robot keys of the runtime; any other is extra
 BEHAVIOUR_TOPICS = ("behaviour", "behavior")  # robot/<t>/<p>/<one of these>: behaviour log
+COVARIANCE_SIGMAS = 2.0  # the pose ellipse and heading wedge the views draw (2 sigma: 86 % in 2D)
 
 
 def rid(team: int, player: int) -> str:
@@ -148,17 +150,67 @@ def behaviour(message: Any) -> dict | None:
     }
 
 
+def _lists(value: Any) -> Any:
+    """Tuples (live messages) as lists (their JSON form), so live and replay frames are equal."""
+    return [_lists(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
+def pose_spread(covariance: Any) -> dict | None:
+    """Standard deviations and the ``COVARIANCE_SIGMAS`` ellipse of a pose covariance
+    (xx, xy, xt, yy, yt, tt of x mm, y mm, theta rad). ``std``: [x mm, y mm, theta rad];
+    ``ellipse``: [semi-major mm, semi-minor mm, major axis direction rad in (-pi/2, pi/2]]
+    in the field frame. None when the robot publishes none (all zero) or it is not finite."""
+    if not covariance or len(covariance) != 6 or not any(covariance):
+        return None
+    if not all(math.isfinite(v) for v in covariance):
+        return None
+    xx, xy, _xt, yy, _yt, tt = covariance
+    centre, radius = (xx + yy) / 2, math.hypot((xx - yy) / 2, xy)
+    return {
+        "std": [math.sqrt(max(0.0, xx)), math.sqrt(max(0.0, yy)), math.sqrt(max(0.0, tt))],
+        "ellipse": [COVARIANCE_SIGMAS * math.sqrt(max(0.0, centre + radius)),
+                    COVARIANCE_SIGMAS * math.sqrt(max(0.0, centre - radius)), 0.5 * math.atan2(2 * xy, xx - yy)],
+    }
+
+
 def belief(beliefs: dict | None) -> dict | None:
-    """RobotBeliefs in the dashboards' form; fields the robot does not publish are None."""
+    """RobotBeliefs in the dashboards' form; fields the robot does not publish are None
+    (an empty hypothesis list and an all-zero covariance are the defaults of a stack that
+    does not fill them; an empty ``robots`` list is a real "tracks nobody")."""
     if beliefs is None:
         return None
+    spread = pose_spread(beliefs.get("pose_covariance"))
+    hypotheses = _lists(beliefs.get("hypotheses")) or None
     return {
-        "pose": beliefs.get("pose_field"), "quality": beliefs.get("pose_quality"),
-        "ball": beliefs.get("ball_field_mm"), "ball_age_ms": beliefs.get("ball_age_ms"),
+        "pose": _lists(beliefs.get("pose_field")), "quality": beliefs.get("pose_quality"),
+        "ball": _lists(beliefs.get("ball_field_mm")), "ball_age_ms": beliefs.get("ball_age_ms"),
         "role": beliefs.get("role"), "game_state": beliefs.get("game_state"),
-        "team_ball": beliefs.get("team_ball_field_mm"),  # not in RobotBeliefs yet: absent
+        "covariance": _lists(beliefs.get("pose_covariance")) if spread else None,
+        "std": spread["std"] if spread else None, "ellipse": spread["ellipse"] if spread else None,
+        "hypotheses": hypotheses,  # [x mm, y mm, theta rad, weight], best first
+        "hypothesis_count": len(hypotheses) if hypotheses else None,
+        "team_ball": _lists(beliefs.get("team_ball_field_mm")),
+        "team_ball_age_ms": beliefs.get("team_ball_age_ms"),
+        "robots": _lists(beliefs.get("robots", [])),  # tracked robots: [x mm, y mm, team 0/1/2]
         "planned_path": beliefs.get("planned_path_field_mm"),  # not published yet: absent
     }
+
+
+def team_balls(robots: dict[str, dict]) -> dict[str, dict]:
+    """Per team ("1", "2") the team ball of its robot with the freshest one (smallest
+    ``team_ball_age_ms``, then the lowest player): ``{"ball": [x, y], "age_ms", "robot"}``.
+    Teammates share one team ball, so the views draw one marker per team."""
+    best: dict[str, tuple[int, int, dict]] = {}
+    for name, robot in robots.items():
+        shown = robot.get("belief")
+        if not shown or shown.get("team_ball") is None or (shown.get("team_ball_age_ms") or 0) < 0:
+            continue
+        entry = (shown.get("team_ball_age_ms") or 0, robot["player"],
+                 {"ball": shown["team_ball"], "age_ms": shown.get("team_ball_age_ms"), "robot": name})
+        team = str(robot["team"])
+        if team not in best or entry[:2] < best[team][:2]:
+            best[team] = entry
+    return {team: entry[2] for team, entry in sorted(best.items())}
 
 
 def truth_robots(truth: dict | None) -> dict[str, dict]:

@@ -36,7 +36,7 @@ from msgspec import Struct
 
 from dashboards import model
 from dashboards.scene3d import JERSEY_COLOURS, Scene3D
-from dashboards.web import CommandHub, HttpError, LatestValue, Request, WebServer, fps_arg
+from dashboards.web import CommandHub, HttpError, LatestValue, Request, WebServer, fps_arg, json_call
 from match_runtime import messages as m
 from match_runtime.config import MOTION_TICK_MS
 from match_runtime.keys import parse_robot_key
@@ -289,7 +289,8 @@ class ReplayLog:
         return {
             "replay": True, "frame": index, "t": t, "tick": truth["tick"],
             "ball": ball if isinstance(ball, list) else [ball["x"], ball["y"], ball["z"]],
-            "robots": robots, "links": self.links.at(t, world_links), "gc": packet,
+            "robots": robots, "team_balls": model.team_balls(robots), "links": self.links.at(t, world_links),
+            "gc": packet,
             "channel": {"t": channel[0], "teams": channel[1]} if channel else None,
             "score": list(state_at[1][0]) if state_at else None,
             "game_state": state_at[1][1] if state_at else None,
@@ -335,6 +336,8 @@ class ReplayServer:
         web.route("GET", "/api/frames", self._frames)
         web.route("GET", "/api/frame", lambda r: self._frame(r.int_arg("i", 0)))
         web.route("POST", "/api/cursor", self._cursor)
+        web.route("GET", "/api/layers", lambda _r: dict(self._scene().layers))
+        web.route("POST", "/api/layers", lambda r: json_call(self._set_layers, r))
         web.route("GET", "/scene", lambda r: self.hub.stream(fps_arg(r, VIEW_FPS)))
         web.route("GET", "/events", lambda _r: self.state.stream("frame", VIEW_FPS))
 
@@ -371,6 +374,20 @@ class ReplayServer:
             raise HttpError(400, "expected {\"frame\": index}")
         self.cursor.set(index)
         return {"ok": True, "frame": index}
+
+    def _scene(self) -> Scene3D:
+        self._ready()
+        if self.scene is None:
+            raise HttpError(404, "no 3D view: replay with --meshcat")
+        return self.scene
+
+    def _set_layers(self, changes: Any) -> dict[str, bool]:
+        """Switch 3D belief layers and draw the current frame again with them."""
+        layers = self._scene().set_layers(changes)
+        index = self.cursor.get()[1]
+        if index is not None:
+            self.cursor.set(index)
+        return layers
 
     def _follow(self) -> None:
         """Draw the cursor's frame in 3D, at most ``VIEW_FPS`` times a second."""

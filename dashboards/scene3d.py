@@ -15,13 +15,23 @@ Scene tree (every node can be hidden from meshcat's controls panel)::
     robots/<t>_<p>/body/head/camera_top, camera_bottom   camera frustums
     robots/<t>_<p>/belief_pose      the robot's own pose belief (translucent ghost)
     robots/<t>_<p>/belief_ball      the ball where the robot believes it
-    robots/<t>_<p>/team_ball        absent until the robot publishes a team ball
     links/<t>_<p>-<t>_<q>           team-message link: yellow when delivered, red when lost
+    hypotheses/<t>_<p>/<i>          the self-locator's pose hypotheses (arrows, opacity by weight)
+    covariance/<t>_<p>              2-sigma ellipse of x, y and a +-2-sigma heading wedge
+    team_ball/<t>                   the team ball of team t (a ring, the freshest of its robots)
+    tracked_robots/<t>_<p>/<i>      the robots robot t.p tracks (blocks in the tracked team's colour)
+
+The last four are belief layers (``BELIEF_LAYERS``): the page reports their visibility
+toggles (``/api/layers``) and a layer that is off costs nothing here. Their objects are
+a pool per robot that grows to the most ever shown (at most ``MAX_SHOWN``) and is moved
+and hidden, never re-created; ``belief_interval_s`` throttles them.
 """
 
 from __future__ import annotations
 
 import math
+import threading
+import time
 from functools import lru_cache
 from typing import Any
 
@@ -31,6 +41,7 @@ import meshcat.transformations as tf
 import numpy as np
 import umsgpack
 
+from dashboards.model import COVARIANCE_SIGMAS
 from match_runtime.field import FIELD, FieldDimensions
 
 MM = 1e-3
@@ -62,6 +73,16 @@ CAMERAS = {  # name: (offset from the neck x, z in m; tilt down in rad; line col
 }
 CAMERA_OPENING = (math.radians(54.7), math.radians(42.5))  # width, height (calibrated)
 CAMERA_RANGE_M = 1.5  # frustum rays end here unless they hit the ground first
+
+BELIEF_LAYERS = {"hypotheses": True, "covariance": True, "team_ball": True, "tracked_robots": False}  # shown at start
+MAX_SHOWN = 12  # hypotheses (best first) and tracked robots drawn per robot
+LAYER_Z_M = {"covariance": 0.008, "hypotheses": 0.012, "team_ball": 0.006, "tracked_robots": 0.025}
+HYPOTHESIS_ARROW_M = 0.3
+HEADING_WEDGE_M = 0.5
+MAX_WEDGE_HALF_RAD = math.radians(85)  # a wider heading wedge says the same: heading unknown
+TEAM_BALL_RING_M = (0.10, 0.14)  # inner, outer radius
+TRACKED_BLOCK_M = 0.14  # a tracked robot: a small block of this side on the ground
+UNKNOWN_TEAM = 0x9a9a9a
 
 
 # --------------------------------------------------------------------------- commands
@@ -304,6 +325,52 @@ def ghost_commands(path: str, colour: int) -> list[dict]:
     return out
 
 
+def _flat(points_xy: list[tuple[float, float]], faces: list[tuple[int, int, int]]) -> g.TriangularMeshGeometry:
+    return g.TriangularMeshGeometry(np.array([(x, y, 0.0) for x, y in points_xy]), np.array(faces))
+
+
+@lru_cache(maxsize=4)
+def arrow_geometry(length_m: float = HYPOTHESIS_ARROW_M) -> g.TriangularMeshGeometry:
+    """A flat arrow on the ground from its origin along +x (a pose hypothesis)."""
+    shaft, head_w, head_l = 0.012, 0.05, 0.1
+    points = [(0, -shaft), (length_m - head_l, -shaft), (length_m - head_l, shaft), (0, shaft),
+              (length_m - head_l, -head_w), (length_m, 0), (length_m - head_l, head_w)]
+    return _flat(points, [(0, 1, 2), (0, 2, 3), (4, 5, 6)])
+
+
+@lru_cache(maxsize=4)
+def ring_geometry(inner_m: float, outer_m: float, segments: int = CIRCLE_SEGMENTS) -> g.TriangularMeshGeometry:
+    """A flat annulus around the origin (the team ball)."""
+    points, faces = [], []
+    for index in range(segments):
+        angle = 2 * math.pi * index / segments
+        points += [(inner_m * math.cos(angle), inner_m * math.sin(angle)),
+                   (outer_m * math.cos(angle), outer_m * math.sin(angle))]
+        a, b, c, d = 2 * index, 2 * index + 1, (2 * index + 2) % (2 * segments), (2 * index + 3) % (2 * segments)
+        faces += [(a, b, d), (a, d, c)]
+    return _flat(points, faces)
+
+
+def covariance_commands(path: str, colour: int) -> list[dict]:
+    """A unit circle (scaled to the ellipse by its transform) and a heading wedge: two unit
+    rays to (1, +-1), scaled to (L cos a, L sin a) they open +-a."""
+    circle = [(math.cos(2 * math.pi * i / CIRCLE_SEGMENTS), math.sin(2 * math.pi * i / CIRCLE_SEGMENTS), 0.0)
+              for i in range(CIRCLE_SEGMENTS)]
+    material = g.LineBasicMaterial(color=colour)
+    return [set_object(f"{path}/ellipse", g.LineLoop(g.PointsGeometry(np.array(circle, np.float32).T), material)),
+            set_object(f"{path}/wedge", g.LineSegments(
+                g.PointsGeometry(_segments([((0, 0, 0), (1, 1, 0)), ((0, 0, 0), (1, -1, 0))])), material))]
+
+
+def planar_matrix(x_m: float, y_m: float, yaw: float, z_m: float = 0.0, sx: float = 1.0,
+                  sy: float = 1.0) -> list[float]:
+    """``set_transform``'s column-major matrix of translation @ yaw @ scale(sx, sy, 1),
+    without numpy (the belief layers move many small objects per frame)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return [round(v, 4) for v in (c * sx, s * sx, 0.0, 0.0, -s * sy, c * sy, 0.0, 0.0,
+                                  0.0, 0.0, 1.0, 0.0, x_m, y_m, z_m, 1.0)]
+
+
 def link_matrix(a: tuple[float, float], b: tuple[float, float]) -> np.ndarray:
     """The unit link (x from 0 to 1) stretched from a to b, shifted sideways so the two
     directions of a pair show as two lines."""
@@ -320,10 +387,15 @@ def link_matrix(a: tuple[float, float], b: tuple[float, float]) -> np.ndarray:
 class Scene3D:
     """Turns frames (``dashboards.model`` form) into the commands that changed."""
 
-    def __init__(self, hub, field: FieldDimensions = FIELD) -> None:
+    def __init__(self, hub, field: FieldDimensions = FIELD, belief_interval_s: float = 0.0) -> None:
         self.hub = hub
+        self.belief_interval_s = belief_interval_s
+        self.layers = dict(BELIEF_LAYERS)
+        self._lock = threading.Lock()  # ``update`` (pump thread) against ``set_layers`` (web threads)
+        self._beliefs_drawn = -math.inf
         self._robots: set[str] = set()
         self._links: set[str] = set()
+        self._slots: dict[str, int] = {}  # pool path -> objects created under it
         self._sent: dict[tuple[str, str], Any] = {}
         self._jerseys: dict[str, int] = {}
         commands = field_commands(field)
@@ -334,7 +406,25 @@ class Scene3D:
             set_property("/Grid", "visible", False),
             set_property("/Axes", "visible", False),
         ]
+        for layer, shown in self.layers.items():
+            self._visible(commands, f"/meshcat/{layer}", shown)
         hub.push(commands)
+
+    def set_layers(self, changes: Any) -> dict[str, bool]:
+        """Switch belief layers on or off (``{"hypotheses": false}``, from the page's
+        visibility toggles); returns every layer's state. Raises ValueError on other input."""
+        if not isinstance(changes, dict) or not all(
+                name in self.layers and isinstance(on, bool) for name, on in changes.items()):
+            raise ValueError(f"expected {{layer: true|false}} with layers {', '.join(self.layers)}")
+        out: list[dict] = []
+        with self._lock:
+            for name, on in changes.items():
+                if on and not self.layers[name]:
+                    self._beliefs_drawn = -math.inf  # drawn on the next update, not after the throttle
+                self.layers[name] = on
+                self._visible(out, f"/meshcat/{name}", on)
+            self.hub.push(out)
+            return dict(self.layers)
 
     def _change(self, out: list[dict], key: tuple[str, str], value: Any, command: dict) -> None:
         if self._sent.get(key) != value:
@@ -357,8 +447,97 @@ class Scene3D:
         self._robots.add(name)
         self._jerseys[name] = colour
 
+    def _pool(self, out: list[dict], path: str, count: int, make: Any) -> int:
+        """At least ``count`` objects ``path/<i>`` (``make(path_i)`` gives the commands of a
+        new one); returns how many there are."""
+        have = self._slots.get(path, 0)
+        for index in range(have, count):
+            out += make(f"{path}/{index}")
+        self._slots[path] = max(have, count)
+        return self._slots[path]
+
+    def _planar(self, out: list[dict], path: str, *args: float) -> None:
+        matrix = planar_matrix(*args)
+        self._change(out, ("T", path), matrix, {"type": "set_transform", "path": path, "matrix": matrix})
+
+    def _colour(self, out: list[dict], path: str, colour: int, alpha: float) -> None:
+        self._change(out, ("C", path), (colour, alpha), set_property(path, "color", _rgba(colour, alpha)))
+
+    def _markers(self, out: list[dict], path: str, entries: list, make: Any, place: Any) -> None:
+        """The first ``MAX_SHOWN`` entries on the pool ``path`` (``place(slot, entry)``), the
+        rest of the pool hidden."""
+        shown = entries[:MAX_SHOWN]
+        for index in range(self._pool(out, path, len(shown), make)):
+            slot = f"{path}/{index}"
+            self._visible(out, slot, index < len(shown))
+            if index < len(shown):
+                place(slot, shown[index])
+
+    def _hypotheses(self, out: list[dict], path: str, hypotheses: list, colour: int) -> None:
+        def place(slot: str, hypothesis: list) -> None:
+            x, y, theta, weight = hypothesis
+            self._planar(out, slot, x * MM, y * MM, theta, LAYER_Z_M["hypotheses"])
+            self._colour(out, slot, colour, round(20 * (0.15 + 0.85 * min(1.0, max(0.0, weight)))) / 20)
+
+        self._markers(out, path, hypotheses, lambda slot: [set_object(
+            slot, arrow_geometry(), g.MeshBasicMaterial(color=colour, transparent=True, opacity=0.5))], place)
+
+    def _covariance(self, out: list[dict], path: str, belief: dict, colour: int) -> None:
+        pose, ellipse, std = belief.get("pose"), belief.get("ellipse"), belief.get("std")
+        self._pool(out, path, 1, lambda _slot: covariance_commands(path, colour))
+        self._visible(out, path, pose is not None and ellipse is not None)
+        if pose is None or ellipse is None:
+            return
+        x, y, z = pose[0] * MM, pose[1] * MM, LAYER_Z_M["covariance"]
+        major, minor, angle = ellipse
+        self._planar(out, f"{path}/ellipse", x, y, angle, z, max(major, 1.0) * MM, max(minor, 1.0) * MM)
+        half = min(MAX_WEDGE_HALF_RAD, max(0.01, COVARIANCE_SIGMAS * std[2]))
+        self._planar(out, f"{path}/wedge", x, y, pose[2], z, HEADING_WEDGE_M * math.cos(half),
+                     HEADING_WEDGE_M * math.sin(half))
+
+    def _tracked(self, out: list[dict], path: str, tracked: list) -> None:
+        def place(slot: str, robot: list) -> None:
+            x, y, team = robot
+            self._planar(out, slot, x * MM, y * MM, 0.0, LAYER_Z_M["tracked_robots"])
+            self._colour(out, slot, TEAM_COLOURS.get(team, UNKNOWN_TEAM), 0.6)
+
+        self._markers(out, path, tracked, lambda slot: [set_object(
+            slot, g.Box([TRACKED_BLOCK_M, TRACKED_BLOCK_M, TRACKED_BLOCK_M / 3]), _lambert(UNKNOWN_TEAM, 0.6))], place)
+
+    def _team_balls(self, out: list[dict], robots: dict, balls: dict) -> None:
+        for team in sorted({robot.get("team") for robot in robots.values()} - {None}):
+            path = f"/meshcat/team_ball/{team}"
+            colour = TEAM_COLOURS.get(team, WHITE)
+            self._pool(out, path, 1, lambda _slot: [set_object(path, ring_geometry(*TEAM_BALL_RING_M),
+                                                               g.MeshBasicMaterial(color=colour, transparent=True,
+                                                                                   opacity=0.85))])
+            ball = (balls.get(str(team)) or {}).get("ball")
+            self._visible(out, path, ball is not None)
+            if ball is not None:
+                self._planar(out, path, ball[0] * MM, ball[1] * MM, 0.0, LAYER_Z_M["team_ball"])
+
+    def _beliefs(self, out: list[dict], frame: dict) -> None:
+        """The belief layers that are on (the rest costs nothing)."""
+        robots = frame.get("robots", {})
+        for name, robot in robots.items():
+            belief = robot.get("belief") or {}
+            node = name.replace(".", "_")
+            colour = TEAM_COLOURS.get(robot.get("team"), WHITE)
+            if self.layers["hypotheses"]:
+                self._hypotheses(out, f"/meshcat/hypotheses/{node}", belief.get("hypotheses") or [], colour)
+            if self.layers["covariance"]:
+                self._covariance(out, f"/meshcat/covariance/{node}", belief, colour)
+            if self.layers["tracked_robots"]:
+                self._tracked(out, f"/meshcat/tracked_robots/{node}", belief.get("robots") or [])
+        if self.layers["team_ball"]:
+            self._team_balls(out, robots, frame.get("team_balls") or {})
+
     def update(self, frame: dict) -> int:
         """Push the commands for ``frame``; returns how many were sent."""
+        with self._lock:
+            return self._update(frame)
+
+    def _update(self, frame: dict) -> int:
         out: list[dict] = []
         ball = frame.get("ball")
         if ball is not None:
@@ -413,5 +592,9 @@ class Scene3D:
                 self._transform(out, path, link_matrix(a, b))
                 colour = LINK_LOST if state == "lost" else LINK_LIT
                 self._change(out, ("C", path), colour, set_property(f"{path}/bar", "color", _rgba(colour)))
+        now = time.monotonic()
+        if any(self.layers.values()) and now - self._beliefs_drawn >= self.belief_interval_s:
+            self._beliefs_drawn = now
+            self._beliefs(out, frame)
         self.hub.push(out)
         return len(out)

@@ -75,6 +75,14 @@ def fps_arg(request: Request, limit: float) -> float:
         return limit
 
 
+def json_call(function: Callable[[Any], Any], request: Request) -> Any:
+    """``function(request's JSON body)``; a ValueError it raises is the client's error (400)."""
+    try:
+        return function(request.json())
+    except ValueError as error:
+        raise HttpError(HTTPStatus.BAD_REQUEST, str(error)) from None
+
+
 class EventStream:
     """What a route returns to stream server-sent events: ``source(send)`` runs until the
     client goes away (``send`` raises ``OSError``) or the server stops."""

@@ -38,6 +38,21 @@ function fmtPercent(v) {
   return v === null || v === undefined ? ABSENT : (100 * v).toFixed(0) + " %";
 }
 
+// Team ball of a robot's beliefs: "x, y (age ms)".
+function fmtTeamBall(belief) {
+  if (!belief || !belief.team_ball) return ABSENT;
+  const age = belief.team_ball_age_ms;
+  return `<span data-team-ball="${belief.team_ball.join(",")}">${Math.round(belief.team_ball[0])}, ${Math.round(belief.team_ball[1])}</span>` +
+    (age !== null && age !== undefined && age >= 0 ? ` (${age} ms)` : "");
+}
+
+// Standard deviations of the pose belief: "x, y mm / theta rad".
+function fmtStd(belief) {
+  if (!belief || !belief.std) return ABSENT;
+  const [x, y, t] = belief.std;
+  return `<span data-std="${belief.std.join(",")}">${Math.round(x)}, ${Math.round(y)} / ${t.toFixed(2)}</span>`;
+}
+
 function optionPath(behaviour) {
   if (!behaviour || !behaviour.option_path || behaviour.option_path.length === 0) return null;
   return behaviour.option_path.join(" > ");
@@ -109,6 +124,57 @@ class FieldView {
     }
   }
 
+  // A pose hypothesis: a small arrow, opacity by its weight (as in the 3D view).
+  drawHypothesis(ctx, hypothesis, colour) {
+    const [hx, hy, theta, weight] = hypothesis;
+    const length = Math.max(8, 300 * this.scale);
+    const [x, y] = this.px(hx, hy);
+    const [ex, ey] = [x + length * Math.cos(theta), y - length * Math.sin(theta)];
+    ctx.save();
+    ctx.globalAlpha = 0.15 + 0.85 * Math.min(1, Math.max(0, weight));
+    ctx.strokeStyle = ctx.fillStyle = colour;
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.moveTo(x, y);
+    ctx.lineTo(ex, ey);
+    ctx.stroke();
+    const head = Math.max(4, length / 3);
+    ctx.beginPath();
+    ctx.moveTo(ex, ey);
+    ctx.lineTo(ex - head * Math.cos(theta - 0.4), ey + head * Math.sin(theta - 0.4));
+    ctx.lineTo(ex - head * Math.cos(theta + 0.4), ey + head * Math.sin(theta + 0.4));
+    ctx.fill();
+    ctx.restore();
+  }
+
+  // The 2-sigma ellipse of the believed position (model.pose_spread), around the believed pose.
+  drawEllipse(ctx, pose, ellipse, colour) {
+    const [major, minor, angle] = ellipse;
+    const [x, y] = this.px(pose[0], pose[1]);
+    ctx.save();
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 1.5;
+    ctx.setLineDash([2, 2]);
+    ctx.beginPath();
+    ctx.ellipse(x, y, Math.max(1, major * this.scale), Math.max(1, minor * this.scale), -angle, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.restore();
+  }
+
+  // The team ball of a team: a diamond in the team colour (a robot's own ball is a ring).
+  drawTeamBall(ctx, ball, colour) {
+    const [x, y] = this.px(ball[0], ball[1]);
+    const r = Math.max(6, 110 * this.scale);
+    ctx.save();
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 3;
+    ctx.beginPath();
+    ctx.moveTo(x, y - r); ctx.lineTo(x + r, y); ctx.lineTo(x, y + r); ctx.lineTo(x - r, y);
+    ctx.closePath();
+    ctx.stroke();
+    ctx.restore();
+  }
+
   drawRobot(ctx, pose, colour, label, options) {
     const s = this.scale;
     const r = Math.max(5, 150 * s);
@@ -158,7 +224,7 @@ class FieldView {
     this.drawField(ctx);
     if (!frame) return;
     const robots = frame.robots || {};
-    const show = Object.assign({beliefs: true, balls: true, links: true}, options);
+    const show = Object.assign({beliefs: true, balls: true, links: true, hypotheses: true, teamBalls: true}, options);
     if (show.links) {
       for (const link of frame.links || []) {
         if (link.state === "idle") continue;
@@ -185,6 +251,10 @@ class FieldView {
           ctx.stroke();
         }
         this.drawRobot(ctx, belief.pose, colour, robot.player, {ghost: true});
+        if (belief.ellipse) this.drawEllipse(ctx, belief.pose, belief.ellipse, colour);
+      }
+      if (show.hypotheses && belief && belief.hypotheses) {
+        for (const hypothesis of belief.hypotheses) this.drawHypothesis(ctx, hypothesis, colour);
       }
       if (show.balls && belief && belief.ball) {
         const [bx, by] = this.px(belief.ball[0], belief.ball[1]);
@@ -193,6 +263,11 @@ class FieldView {
         ctx.beginPath();
         ctx.arc(bx, by, Math.max(4, 60 * s), 0, 2 * Math.PI);
         ctx.stroke();
+      }
+    }
+    if (show.teamBalls) {
+      for (const [team, teamBall] of Object.entries(frame.team_balls || {})) {
+        this.drawTeamBall(ctx, teamBall.ball, TEAM_COLOURS[team] || "#888");
       }
     }
     for (const [name, robot] of Object.entries(robots)) {

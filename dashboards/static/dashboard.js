@@ -95,7 +95,7 @@ function bindControls() {
       ? '<iframe class="view3d" src="/view?overlay=0"></iframe>'
       : 'meshcat 3D view: <a href="/view" target="_blank">/view</a>';
   });
-  for (const id of ["show-beliefs", "show-links"]) {
+  for (const id of ["show-beliefs", "show-links", "show-hypotheses", "show-team-balls"]) {
     document.getElementById(id).addEventListener("change", () => drawField());
   }
 }
@@ -104,7 +104,9 @@ function drawField() {
   if (!field) return;
   field.draw(lastFrame, {beliefs: document.getElementById("show-beliefs").checked,
                          balls: document.getElementById("show-beliefs").checked,
-                         links: document.getElementById("show-links").checked});
+                         links: document.getElementById("show-links").checked,
+                         hypotheses: document.getElementById("show-hypotheses").checked,
+                         teamBalls: document.getElementById("show-team-balls").checked});
 }
 
 function penaltyText(penalty) {
@@ -134,6 +136,9 @@ function renderRobots(frame) {
       <td data-field="option-path">${show(optionPath(robot.behaviour))}</td>
       <td data-field="quality">${quality === null ? ABSENT : `<span class="bar" style="width:${Math.round(40 * quality)}px"></span>${quality.toFixed(2)}`}</td>
       <td class="num" data-field="pose-error">${show(poseError(robot), num(0))}</td>
+      <td class="num" data-field="pose-std">${fmtStd(b)}</td>
+      <td class="num" data-field="hypotheses">${show(b.hypothesis_count)}</td>
+      <td data-field="team-ball">${fmtTeamBall(b)}</td>
       <td class="num" data-field="cycles">${c.answers} (${c.cognition})</td>
       <td class="num" data-field="behind">${show(c.behind_ticks)}</td>
       <td data-field="lagging">${c.lagging_now ? '<span class="penalized">now</span>' : "no"}${c.lagging_reports ? ` (${c.lagging_reports} s)` : ""}</td>

@@ -66,6 +66,9 @@ function robotRow(name, robot) {
     <td class="num" data-field="error">${show(error, num(0))}</td>
     <td data-field="quality">${show(b.quality, num(2))}</td>
     <td data-field="ball">${b.ball ? Math.round(b.ball[0]) + ", " + Math.round(b.ball[1]) : ABSENT}</td>
+    <td class="num" data-field="pose-std">${fmtStd(b)}</td>
+    <td class="num" data-field="hypotheses">${show(b.hypothesis_count)}</td>
+    <td data-field="team-ball">${fmtTeamBall(b)}</td>
     <td data-field="role">${show(b.role)}</td>
     <td data-field="symbol">${show(robot.team_message ? robot.team_message.soccer_symbol : null)}</td>
     <td data-field="option-path">${show(optionPath(robot.behaviour))}</td>

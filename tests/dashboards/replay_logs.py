@@ -1,5 +1,6 @@
-"""Match logs for the replay tests: a synthetic one with behaviour-log keys (the robot
-stack does not publish them yet) written with the real recorder and message types."""
+"""Match logs for the replay tests: a synthetic one with behaviour-log keys and the full
+beliefs (pose hypotheses, covariance, team ball, tracked robots), which the robot stack
+does not publish yet, written with the real recorder and message types."""
 
 from __future__ import annotations
 
@@ -42,8 +43,30 @@ def behaviour_at(tick: int) -> BehaviourLog:
                         {"walk.forward": float(cycle % 4) * 50.0})
 
 
+def beliefs_at(tick: int, truth: m.RobotTruth, other: m.RobotTruth) -> m.RobotBeliefs:
+    """Changes every cognition cycle: a mirrored second hypothesis whose weight grows, a
+    covariance that grows and turns, a team ball only in team 1, the other robot tracked."""
+    p = truth.pose_field
+    cycle = tick // 3
+    weight = min(0.45, 0.02 * cycle)
+    turn = 0.05 * cycle
+    major, minor = 100.0 + 10 * cycle, 50.0
+    c, s = math.cos(turn), math.sin(turn)
+    covariance = (major**2 * c * c + minor**2 * s * s, (major**2 - minor**2) * c * s, 0.0,
+                  major**2 * s * s + minor**2 * c * c, 0.0, (0.05 + 0.01 * cycle) ** 2)
+    team_ball = (tick * 5.0 + 40, -5.0) if truth.team == 1 else None
+    return m.RobotBeliefs(
+        m.Pose2D(p.x_mm + 20, p.y_mm - 10, p.theta_rad + 0.01), 0.8, (tick * 5.0 + 30, 5.0), 0, None, "playing",
+        pose_covariance=covariance,
+        hypotheses=[(p.x_mm + 20, p.y_mm - 10, p.theta_rad + 0.01, 1.0 - weight),
+                    (-p.x_mm, -p.y_mm, p.theta_rad + math.pi, weight)],
+        team_ball_field_mm=team_ball, team_ball_age_ms=30 * (cycle % 4) if team_ball else -1,
+        robots=[(other.pose_field.x_mm, other.pose_field.y_mm, other.team)])
+
+
 def write_behaviour_log(path: Path, ticks: int = 60, match_id: str = "synthetic") -> Path:
-    """Two robots walking in circles; robot 1.1 logs its behaviour every cognition tick."""
+    """Two robots walking in circles, with full beliefs every cognition tick; robot 1.1
+    logs its behaviour every cognition tick."""
     recorder = MatchRecorder(path, match_id)
     prefix = f"spl/{match_id}"
     robots = ((1, 1), (2, 1))
@@ -59,9 +82,7 @@ def write_behaviour_log(path: Path, ticks: int = 60, match_id: str = "synthetic"
         for (team, player), robot in zip(robots, truths):
             beliefs = None
             if tick % 3 == 0:
-                p = robot.pose_field
-                beliefs = m.RobotBeliefs(m.Pose2D(p.x_mm + 20, p.y_mm - 10, p.theta_rad + 0.01), 0.8,
-                                         (tick * 5.0 + 30, 5.0), 0, None, "playing")
+                beliefs = beliefs_at(tick, robot, next(r for r in truths if r is not robot))
             answer = m.RobotAnswer(tick, team, player, 0, m.MotionOutput(m.Pose2D(1, 0, 0), None, 0.1 * team),
                                    None, None, beliefs, {})
             recorder.record(f"{prefix}/robot/{team}/{player}/answer", time_ms, answer)

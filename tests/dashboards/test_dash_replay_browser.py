@@ -121,6 +121,14 @@ def test_replay_shows_the_logged_option_path_and_symbols(browser, serve, tmp_pat
     assert float(symbol) == logged.inputs["ball.distance"]
     history = page.eval_on_selector_all("#history tbody tr", "rows => rows.map(r => r.dataset.frame)")
     assert history[0] == "10" and len(history) == 11  # frames 10 back to 0
+    # the new beliefs of the newest answer (tick 9) in the robot table: hypotheses, team ball
+    answers = {(d["team"], d["player"]): d["beliefs"] for _topic, t, d in read_messages(log, "/answer") if t == 90}
+    cells = page.evaluate("""[...document.querySelectorAll('#robots-body tr')].map(row => [row.dataset.robot,
+      row.querySelector('[data-field=hypotheses]').textContent,
+      (row.querySelector('[data-field=team-ball] span') || {dataset: {}}).dataset.teamBall || null])""")
+    assert {name: (int(count), as_floats(ball)) for name, count, ball in cells} == {
+        "1.1": (len(answers[(1, 1)]["hypotheses"]), answers[(1, 1)]["team_ball_field_mm"]),
+        "2.1": (len(answers[(2, 1)]["hypotheses"]), None)}  # team 2 has no team ball: absent
     step(page, 2, 12)
     assert shown_rows(page)["1.1"][2] == " > ".join(o.name for o in behaviour_at(12).options)
     page.screenshot(path=str(tmp_path / "replay_behaviour.png"), full_page=True)
