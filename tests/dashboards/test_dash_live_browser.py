@@ -1,7 +1,10 @@
 """Acceptance: the meshcat view and the dashboard of a running lockstep match, in a real
 headless Chromium; the match is stepped from the test (match_runtime.scenario)."""
 
+import json
 import math
+import time
+import urllib.request
 
 import pytest
 
@@ -62,6 +65,15 @@ def test_live_view_and_dashboard_of_a_lockstep_match(match, browser, serve, tmp_
     position = view.evaluate("viewer.scene_tree.find(['meshcat','robots','1_2','body']).object.position.toArray()")
     assert math.hypot(position[0] - robot.pose_field.x_mm / 1000, position[1] - robot.pose_field.y_mm / 1000) < 0.02
     view.screenshot(path=str(tmp_path / "meshcat_view.png"))
+
+    # ---- belief layers: meshcat's visibility toggle of a layer reaches the view process
+    layers_url = view_url.rsplit("/", 1)[0] + "/api/layers"
+    assert json.load(urllib.request.urlopen(layers_url))["tracked_robots"] is False
+    view.evaluate("viewer.scene_tree.find(['meshcat', 'tracked_robots']).object.visible = true")
+    deadline = time.monotonic() + 10
+    while not json.load(urllib.request.urlopen(layers_url))["tracked_robots"] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert json.load(urllib.request.urlopen(layers_url))["tracked_robots"] is True
 
     # ---- dashboard: score and clock update as the match runs
     dash = browser.new_page()
