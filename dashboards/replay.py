@@ -120,6 +120,7 @@ class ReplayLog:
         self.gc_state = Series()  # (score, state) at each change
         self.controls = Series()
         self.topics: dict[str, int] = {}
+        self.extra_kinds: dict[str, bool] = {}  # other per-robot keys: is it a behaviour log
         self.links = model.LinkTimeline()
         self.world_links = model.WorldLinks()
         self.match_id: str | None = None
@@ -197,6 +198,8 @@ class ReplayLog:
                                 sensors_decoder.decode(data).team_messages:
                             self.links.delivered(name, model.rid(sender_team, sender_player), sent_ms, arrival_ms)
                     elif kind not in model.ROBOT_TOPICS:
+                        if kind not in self.extra_kinds:  # its first message says what the key is
+                            self.extra_kinds[kind] = model.behaviour(msgspec.json.decode(data)) is not None
                         series.extra.setdefault(kind, Series()).add(t, data)
                 elif topic == "gc/answer":
                     gc = gc_decoder.decode(data)
@@ -217,7 +220,7 @@ class ReplayLog:
         return len(self.frame_times)
 
     def behaviour_topics(self) -> list[str]:
-        kinds = {kind for series in self.robots.values() for kind in series.extra}
+        kinds = {kind for kind, is_behaviour in self.extra_kinds.items() if is_behaviour}
         if any(len(series.answer_behaviour) for series in self.robots.values()):
             kinds.add("answer.behaviour")
         return sorted(kinds)

@@ -88,5 +88,8 @@ def write_behaviour_log(path: Path, ticks: int = 60, match_id: str = "synthetic"
             recorder.record(f"{prefix}/robot/{team}/{player}/answer", time_ms, answer)
             if (team, player) == (1, 1) and tick % 3 == 0:
                 recorder.record(f"{prefix}/robot/1/1/behaviour", time_ms, behaviour_at(tick))
+        if tick == 50:  # the module timings robots publish once a sim second: not a behaviour log
+            timings = m.RobotTimings(0, 490, {"cognition": {"self_locator": m.WindowTiming(0.4, 0.9, 17)}})
+            recorder.record(f"{prefix}/robot/2/1/timings", time_ms, timings, wall_clock=True)
     recorder.close()
     return path

@@ -25,7 +25,7 @@ def test_frames_hold_the_newest_message_of_each_key(behaviour_log):
     assert log.error is None and len(log) == 60
     assert log.behaviour_topics() == ["behaviour"]
     truths = [d for topic, _t, d in read_messages(behaviour_log, "world/ground_truth")]
-    for index in (0, 10, 11, 37):
+    for index in (0, 10, 11, 37, 55):
         frame = log.frame(index)
         assert frame["t"] == index * 10 and frame["tick"] == index
         for team, player, pose, *_ in truths[index]["robots"]:
@@ -38,6 +38,8 @@ def test_frames_hold_the_newest_message_of_each_key(behaviour_log):
         assert robot["behaviour"]["option_path"] == [o.name for o in logged.options]
         assert robot["behaviour"]["inputs"] == logged.inputs
         assert frame["robots"]["2.1"]["behaviour"] is None  # robot 2.1 logs none: absent
+        timings = frame["robots"]["2.1"]["extra"].get("timings")  # shown as it is, not as behaviour
+        assert (timings["message"]["end_ms"] if timings else None) == (490 if index >= 50 else None)
     with pytest.raises(IndexError):
         log.frame(60)
 
