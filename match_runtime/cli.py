@@ -179,6 +179,15 @@ def cmd_bench_vision(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_localization(args: argparse.Namespace) -> int:
+    from match_runtime.bench import write_result
+    from match_runtime.localization_bench import BenchParameters, bench_localization
+
+    params = BenchParameters.for_trials(args.trials, perception=args.perception)
+    write_result(bench_localization(params, args.seed), args.json)
+    return 0
+
+
 def cmd_inject(args: argparse.Namespace) -> int:
     """A live channel change for a running match, applied at its next tick and logged."""
     from match_runtime import codec
@@ -317,6 +326,15 @@ def build_parser() -> argparse.ArgumentParser:
                               help="colour classifier of the clean and noisy runs (dark: tableless)")
     bench_vision.add_argument("--json", type=Path)
     bench_vision.set_defaults(func=cmd_bench_vision)
+    bench_localization = bench_sub.add_parser(
+        "localization", help="pose error, recovery from teleports, penalties and mirroring, team ball, "
+                             "modeling cost in lockstep 5v5 matches")
+    bench_localization.add_argument("--seed", type=int, default=1)
+    bench_localization.add_argument("--trials", type=int, default=40,
+                                    help="teleport trials (return, cooperative and symmetry: half as many each)")
+    bench_localization.add_argument("--perception", choices=["oracle", "vision"], default="oracle")
+    bench_localization.add_argument("--json", type=Path)
+    bench_localization.set_defaults(func=cmd_bench_localization)
     return parser
 
 
