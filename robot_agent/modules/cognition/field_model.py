@@ -46,7 +46,6 @@ class FieldModel:
         # Goals as (left, right) seen from the field centre, +x goal first.
         self.goals = np.array([field.goal_post_centres(1), field.goal_post_centres(-1)], dtype=float)
         self.lines = _lines(field.line_segments())
-        self.circle_radius_mm = field.centre_circle_diameter_mm / 2.0
 
     def inside_field(self, x_mm: np.ndarray, y_mm: np.ndarray, margin_mm: float) -> np.ndarray:
         """True where the point lies within the field lines grown by ``margin_mm``."""

@@ -232,11 +232,6 @@ def _cov(c: tuple[float, float, float], extra_var: float = 0.0) -> np.ndarray:
     return np.array([[c[0] + extra_var, c[1]], [c[1], c[2] + extra_var]])
 
 
-def _to_field(x: np.ndarray, q: np.ndarray) -> np.ndarray:
-    c, s = math.cos(x[2]), math.sin(x[2])
-    return np.array([x[0] + c * q[0] - s * q[1], x[1] + s * q[0] + c * q[1]])
-
-
 def _mirrored(x: np.ndarray) -> np.ndarray:
     return np.array([-x[0], -x[1], wrap_angle(x[2] + math.pi)])
 
