@@ -194,6 +194,21 @@ def test_teammates_ball_is_used_when_the_own_is_lost():
     assert request.head_yaw_rad == pytest.approx(0.0)  # looks towards the team ball
 
 
+def test_the_team_ball_not_found_where_the_head_looks_starts_a_scan_then_a_new_look():
+    """The own pose may be wrong (mirrored): after 2 s at the team ball the head scans a period."""
+    behaviour = _behaviour()
+    pose = Pose2D(-2000.0, 0.0, 0.0)
+    yaws = {}
+    for time_ms in range(10_000, 18_500, 500):
+        mate = _mate(3, (3500.0, 3000.0), (1000.0, 3000.0), time_ms=time_ms)
+        yaws[time_ms] = _decide(behaviour, pose, None, teammates=[mate], time_ms=time_ms)[0].head_yaw_rad
+    at_ball = math.atan2(3000.0, 3000.0)
+    assert [yaws[t] for t in (10_000, 11_000, 11_500)] == pytest.approx([at_ball] * 3)
+    scan = [yaws[t] for t in range(12_000, 16_000, 500)]
+    assert max(scan) == pytest.approx(1.0) and min(scan) == pytest.approx(-1.0)
+    assert yaws[16_000] == pytest.approx(at_ball)  # and looks again
+
+
 def test_without_any_ball_the_striker_scans_then_turns():
     behaviour = _behaviour()
     pose = Pose2D(-2000.0, 0.0, 0.0)

@@ -15,6 +15,7 @@ from robot_agent.framework import Inputs, ModuleContext
 from robot_agent.geometry import compose, wrap_angle
 from robot_agent.hardware.percept_oracle import PerceptOracle, PerceptOracleParameters
 from robot_agent.modules.cognition.self_locator import Hypothesis, SelfLocator
+from robot_agent.motion_engine.nao_model import SENSOR_JOINT_NAMES
 from robot_agent.representations import (
     BallPercept,
     BallPercepts,
@@ -27,9 +28,14 @@ from robot_agent.representations import (
     GoalPostPercepts,
     HarnessRequests,
     LineCrossingPercepts,
+    MotionSensorData,
     Odometry,
     PenaltyMarkPercepts,
+    RobotPercept,
+    RobotPercepts,
     RobotPose,
+    Teammate,
+    TeammateData,
     TeammatesBall,
 )
 
@@ -48,7 +54,7 @@ class _Clock:
         self.frame = 0
 
     def board(self, odometry=Pose2D(0, 0, 0), game=None, percepts=None, teammates_ball=None,
-              mirror=False, balls=()):
+              mirror=False, balls=(), head_yaw=0.0, robots=(), teammates=()):
         self.frame += 1
         percepts = percepts or {}
         board = {Odometry: Odometry(pose_odometry=odometry),
@@ -59,7 +65,11 @@ class _Clock:
                  PenaltyMarkPercepts: PenaltyMarkPercepts(),
                  BallPercepts: BallPercepts(balls=tuple(balls)),
                  TeammatesBall: teammates_ball or TeammatesBall(),
-                 HarnessRequests: HarnessRequests(mirror_belief=mirror)}
+                 HarnessRequests: HarnessRequests(mirror_belief=mirror),
+                 RobotPercepts: RobotPercepts(robots=tuple(robots)),
+                 TeammateData: TeammateData(teammates=tuple(teammates)),
+                 MotionSensorData: MotionSensorData(joint_angles_rad=tuple(
+                     head_yaw if name == "HeadYaw" else 0.0 for name in SENSOR_JOINT_NAMES))}
         board.update(percepts)
         return board
 
@@ -87,15 +97,21 @@ def _run_with_oracle(locator, truth, cycles, seed=3, clock=None, **kwargs) -> Ro
     clock = clock or _Clock()
     pose = None
     for cycle in range(cycles):
-        _, percepts = _oracle_percepts(oracle, truth, 1.0 * math.sin(cycle * 0.1))
-        pose = _step(locator, clock, percepts=percepts, **kwargs)
+        head = 1.0 * math.sin(cycle * 0.1)
+        _, percepts = _oracle_percepts(oracle, truth, head)
+        pose = _step(locator, clock, percepts=percepts, head_yaw=head, **kwargs)
     return pose
 
 
 def test_starts_at_the_sideline_pose():
-    pose = _step(SelfLocator.create(CONTEXT), _Clock())
+    locator = SelfLocator.create(CONTEXT)
+    pose = _step(locator, _Clock())
     assert pose.pose_field == sideline_pose(1, 2)
-    assert 0.0 < pose.quality < 1.0 and pose.hypotheses == 1
+    assert 0.0 < pose.quality < 1.0 and pose.hypotheses == 2  # the best and its mirror twin
+    twin = locator.hypotheses[1].x
+    start = sideline_pose(1, 2)
+    assert twin[:2] == pytest.approx([-start.x_mm, -start.y_mm])
+    assert wrap_angle(twin[2] - start.theta_rad - math.pi) == pytest.approx(0.0, abs=1e-9)
 
 
 @pytest.mark.parametrize("truth, offset", [
@@ -191,18 +207,63 @@ def test_the_teammates_ball_corrects_a_mirrored_belief():
     assert pose.symmetry_confidence > 0.9
 
 
-def test_the_cooperative_step_pulls_a_ball_only_robot_onto_the_teammates_ball():
-    truth = Pose2D(500.0, 1000.0, 0.0)
-    locator = _locator(Pose2D(900.0, 700.0, 0.0), start_std_mm=400.0, start_std_rad=0.05)
-    teammates = TeammatesBall(position_field_mm=(2000.0, 1000.0), covariance_field_mm2=(2500.0, 0.0, 2500.0),
-                              age_ms=300, weight=0.9, contributors=(4,))
-    seen = BallPercept(position_robot_mm=(1500.0, 0.0), covariance_robot_mm2=(900.0, 0.0, 900.0))
+def test_the_teammates_ball_missing_where_the_belief_looks_counts_against_the_belief():
+    """The head looks where the (mirrored) belief puts the teammates' ball and sees no ball:
+    the mirrored hypothesis loses score against its twin (the truth, the ball behind it), though
+    not enough to switch on this cue alone (an occluded ball must not flip a robot)."""
+    truth = Pose2D(-800.0, 600.0, 0.0)
+    locator = _locator(truth, start_std_mm=50.0, start_std_rad=0.05)
+    oracle = PerceptOracle(PerceptOracleParameters(), np.random.default_rng(6))
+    ball = Vec3(-1800.0, 300.0, 50.0)  # behind the robot: never in its view
+    teammates = TeammatesBall(position_field_mm=(-1790.0, 310.0), covariance_field_mm2=(1e4, 0.0, 1e4),
+                              age_ms=300, weight=0.9, contributors=(3,))
     clock = _Clock()
-    for _ in range(60):  # no field features at all: after 1 s the ball updates the pose
-        pose = _step(locator, clock, balls=(seen,), teammates_ball=teammates)
-    before = math.hypot(900.0 - truth.x_mm, 700.0 - truth.y_mm)
-    after = _errors(pose, truth)[0]
-    assert after < before / 2
+    pose = _step(locator, clock)
+    for cycle in range(120):
+        believed = pose.pose_field
+        head = wrap_angle(math.atan2(310.0 - believed.y_mm, -1790.0 - believed.x_mm) - believed.theta_rad)
+        head = max(-2.0, min(2.0, head))
+        balls, percepts = _oracle_percepts(oracle, truth, head, ball)
+        pose = _step(locator, clock, percepts=percepts, teammates_ball=teammates, head_yaw=head,
+                     mirror=cycle == 20)
+    assert _errors(pose, truth)[0] > 1500.0  # still mirrored
+    best, twin = locator.hypotheses[0], locator.hypotheses[1]
+    assert math.hypot(twin.x[0] - truth.x_mm, twin.x[1] - truth.y_mm) < 150.0
+    assert twin.score > best.score + 5.0
+
+
+def _ball_only_robot_after_a_kidnap(team_says: bool) -> tuple[float, float]:
+    """A robot that sees only the ball (1.5 m ahead) and a teammate (1 m ahead, 1 m left),
+    believing itself 2.6 m and 60 deg away: its errors after 4 s."""
+    truth = Pose2D(500.0, 1000.0, 0.0)
+    locator = _locator(Pose2D(-2000.0, 1500.0, 1.0), start_std_mm=100.0, start_std_rad=0.05)
+    ball = BallPercept(position_robot_mm=(1500.0, 0.0), covariance_robot_mm2=(900.0, 0.0, 900.0))
+    mate = RobotPercept(position_robot_mm=(1000.0, 1000.0), covariance_robot_mm2=(2500.0, 0.0, 2500.0), team=1)
+    clock = _Clock()
+    pose = None
+    for _ in range(130):
+        says = {}
+        if team_says:
+            now = 30 * (clock.frame + 1)
+            says = {"teammates_ball": TeammatesBall(position_field_mm=(2000.0, 1000.0),
+                                                    covariance_field_mm2=(2500.0, 0.0, 2500.0),
+                                                    age_ms=300, weight=0.9, contributors=(4,)),
+                    "teammates": [Teammate(player=4, sent_ms=now - 400, received_ms=now - 300,
+                                           pose_field=Pose2D(1500.0, 2000.0, -1.0), pose_quality=0.9,
+                                           ball_field_mm=(2000.0, 1000.0), ball_velocity_field_mmps=(0.0, 0.0),
+                                           ball_age_ms=100, fallen=False, role=0)]}
+        pose = _step(locator, clock, balls=(ball,), robots=(mate,), **says)
+    return _errors(pose, truth)
+
+
+def test_a_ball_only_robot_recovers_from_the_teammates_ball_and_a_teammate():
+    distance, angle = _ball_only_robot_after_a_kidnap(team_says=True)
+    assert distance < 300.0 and angle < math.radians(10.0)
+
+
+def test_a_ball_only_robot_without_team_messages_stays_lost():
+    distance, angle = _ball_only_robot_after_a_kidnap(team_says=False)
+    assert distance > 2000.0
 
 
 def test_reentry_hypotheses_on_both_touchlines_after_a_penalty():
@@ -238,7 +299,7 @@ def test_coinciding_hypotheses_merge_and_poor_ones_are_pruned():
         Hypothesis(x=np.array([-2000.0, 2000.0, 1.0]), P=base.P.copy(), score=base.score - 5.0, validity=0.5)]
     _step(locator, _Clock())
     kept = [tuple(np.round(h.x[:2])) for h in locator.hypotheses]
-    assert kept == [(1000.0, 0.0), (-2000.0, 2000.0)]
+    assert kept == [(1000.0, 0.0), (-1000.0, 0.0), (-2000.0, 2000.0)]  # the twin is kept
 
 
 def test_a_broken_covariance_is_repaired_not_raised():

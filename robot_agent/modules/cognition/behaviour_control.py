@@ -71,6 +71,8 @@ class BehaviourParameters(Struct, frozen=True, forbid_unknown_fields=True):
     head_ball_max_age_ms: int = 1000  # look at the ball estimate while it is this fresh
     head_scan_amplitude_rad: float = 1.0
     head_scan_period_ms: int = 4000
+    head_team_ball_look_ms: int = 2000  # the team's ball not seen after looking this long:
+    # scan one period, then look again (the own pose may be wrong, e.g. mirrored)
     head_yaw_limit_rad: float = 2.0
 
     def __post_init__(self) -> None:
@@ -96,6 +98,7 @@ class BehaviourControl(Module):
         self._kick_seen = False  # the engine has been kicking since the request
         self.decision = ""
         self._search_since_ms: int | None = None
+        self._team_ball_since_ms: int | None = None  # looking for the team's ball since
         self._engine = MotionEngineState()
 
     def provide(self, inputs: Inputs) -> tuple[MotionRequest, BehaviourStatus]:
@@ -294,10 +297,15 @@ class BehaviourControl(Module):
     def _head_yaw(self, pose: Pose2D, ball: BallModel, team: TeammateData, now: int) -> float:
         p = self.params
         if ball.known and ball.age_ms <= p.head_ball_max_age_ms:
+            self._team_ball_since_ms = None
             x, y = ball.position_robot_mm
         else:
             team_ball = self._ball_field(BallModel(), team, now)
-            if team_ball is None:
+            if self._team_ball_since_ms is None or team_ball is None:
+                self._team_ball_since_ms = None if team_ball is None else now
+            looking = team_ball is not None and (now - self._team_ball_since_ms) % (
+                p.head_team_ball_look_ms + p.head_scan_period_ms) < p.head_team_ball_look_ms
+            if not looking:
                 phase = (now % p.head_scan_period_ms) / p.head_scan_period_ms
                 triangle = 4.0 * abs(phase - 0.5) - 1.0  # -1 .. 1 .. -1
                 return p.head_scan_amplitude_rad * triangle

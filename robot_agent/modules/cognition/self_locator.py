@@ -39,6 +39,7 @@ from match_runtime.field import attack_direction, sideline_pose
 from match_runtime.messages import Pose2D
 from robot_agent.framework import Inputs, Module, ModuleContext
 from robot_agent.geometry import pose_delta, to_parent, wrap_angle
+from robot_agent.motion_engine.nao_model import SENSOR_JOINT_NAMES
 from robot_agent.modules.cognition import pose_ukf
 from robot_agent.modules.cognition.field_model import HALFWAY_LINE_DIRECTION_RAD, FieldModel
 from robot_agent.modules.cognition.pose_templates import (
@@ -58,11 +59,14 @@ from robot_agent.representations import (
     GoalPostPercepts,
     HarnessRequests,
     LineCrossingPercepts,
+    MotionSensorData,
     Odometry,
     PenaltyMarkPercepts,
     PoseHypotheses,
     PoseHypothesis,
+    RobotPercepts,
     RobotPose,
+    TeammateData,
     TeammatesBall,
 )
 
@@ -70,6 +74,7 @@ log = logging.getLogger(__name__)
 
 _OWN_HALF_STATES = frozenset(("initial", "ready", "set"))
 _RETURN_STEP_MM = 500.0  # the referee's spacing of re-entry spots along the touchline
+_HEAD_YAW = SENSOR_JOINT_NAMES.index("HeadYaw")
 
 
 class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
@@ -105,8 +110,22 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     ball_gate_chi2: float = 9.21
     teammates_ball_max_age_ms: int = 3000
     teammates_ball_min_weight: float = 0.2
+    # the teammates' ball where a hypothesis says the camera looks, but no ball seen: the
+    # negative cue that tells a mirrored belief (its head looks at the mirrored ball) apart
+    ball_miss_penalty: float = 0.5  # per frame: alone (20 frames of memory) below the twin margin
+    ball_miss_max_age_ms: int = 1000  # the teammates' ball must be this fresh ...
+    ball_miss_max_std_mm: float = 400.0  # ... and this certain (largest axis)
+    ball_miss_range_mm: tuple[float, float] = (300.0, 3000.0)  # ball surely seen in this band
+    camera_half_fov_rad: float = math.radians(25.0)  # ... and this near the image centre
     cooperative_after_ms: int = 1000  # without field features this long: ball updates the pose
     ball_extra_std_mm: float = 150.0  # added to the teammates' ball in the cooperative step
+    # teammates as landmarks: a robot seen in the own jersey against the poses the teammates
+    # sent, in the cooperative step (score and update) and the templates
+    teammate_score_weight: float = 0.5
+    teammate_max_age_ms: int = 2000  # of the teammate's message
+    teammate_min_quality: float = 0.5  # its pose quality
+    teammate_std_mm: float = 150.0  # its position, plus the walk since it sent:
+    teammate_speed_mmps: float = 250.0
     # --- hypotheses
     max_hypotheses: int = 6
     prune_margin: float = 20.0  # dropped when this far below the best score
@@ -143,10 +162,21 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("score_forgetting and validity_rate must be within (0, 1]")
         if self.max_hypotheses < 1:
             raise ValueError("max_hypotheses must be >= 1")
-        for name in ("max_point_updates", "max_line_updates", "percept_buffer_ms",
+        if not 0.0 <= self.ball_miss_range_mm[0] < self.ball_miss_range_mm[1]:
+            raise ValueError("ball_miss_range_mm must be (near, far) with 0 <= near < far")
+        for name in ("max_point_updates", "max_line_updates", "percept_buffer_ms", "ball_miss_max_age_ms",
                      "spawn_interval_ms", "spawn_lost_interval_ms", "cooperative_after_ms"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
+
+
+@dataclass(frozen=True)
+class _Cues:
+    """What the team says this frame, in the field frame."""
+
+    ball: tuple[np.ndarray, np.ndarray] | None  # teammates' ball: position, covariance
+    expected_ball: tuple[np.ndarray, float] | None  # ... and the head yaw, when it must be seen
+    teammates: tuple[np.ndarray, np.ndarray] | None  # positions (k, 2), variances (k,)
 
 
 @dataclass
@@ -166,6 +196,7 @@ class _Percepts:
     lines: list[tuple[np.ndarray, np.ndarray, np.ndarray]]  # start, end, per-end variance (2,)
     circle_orientation: float | None
     balls: list[tuple[np.ndarray, np.ndarray]]
+    teammates: list[tuple[np.ndarray, np.ndarray]]  # robots seen in the own jersey
 
     @property
     def feature_count(self) -> int:
@@ -244,7 +275,8 @@ def _cov3(P: np.ndarray) -> tuple[float, float, float, float, float, float]:
 class SelfLocator(Module):
     REQUIRES = (Odometry, FrameInfo, GameState, FallDownState, GoalPostPercepts,
                 LineCrossingPercepts, FieldLinePercepts, CenterCirclePercepts, PenaltyMarkPercepts,
-                BallPercepts, TeammatesBall, HarnessRequests)
+                BallPercepts, TeammatesBall, HarnessRequests, MotionSensorData, RobotPercepts,
+                TeammateData)
     PROVIDES = (RobotPose, PoseHypotheses)
     Parameters = SelfLocatorParameters
     DEBUG_OUTPUTS = ("associations", "templates")
@@ -287,9 +319,12 @@ class SelfLocator(Module):
             if not game.penalized and not inputs[FallDownState].fallen:
                 percepts = self._percepts(inputs)
                 self._remember(percepts, inputs, now, odometry)
-                teammates_ball = self._teammates_ball(inputs[TeammatesBall])
-                self._correct(percepts, teammates_ball, game, now)
-                self._spawn(percepts, teammates_ball, now, odometry)
+                cues = _Cues(ball=self._teammates_ball(inputs[TeammatesBall]),
+                             expected_ball=self._expected_ball(inputs[TeammatesBall],
+                                                               inputs[MotionSensorData]),
+                             teammates=self._teammates(inputs[TeammateData], now))
+                self._correct(percepts, cues, game, now)
+                self._spawn(percepts, cues, now, odometry)
             self._merge_and_prune()
         except np.linalg.LinAlgError:  # a covariance lost definiteness: repair, go on
             if not self._repaired:
@@ -394,8 +429,25 @@ class SelfLocator(Module):
             lines.append((start, end, (p.line_std_mm + p.line_std_fraction * distance) ** 2))
         balls = [(np.array(b.position_robot_mm), _cov(b.covariance_robot_mm2, extra))
                  for b in inputs[BallPercepts].balls]
+        teammates = [(np.array(r.position_robot_mm), _cov(r.covariance_robot_mm2, extra))
+                     for r in inputs[RobotPercepts].robots if r.team == self.context.team]
         return _Percepts(points=points, post_pair=pair, lines=lines,
-                         circle_orientation=orientation, balls=balls)
+                         circle_orientation=orientation, balls=balls, teammates=teammates)
+
+    def _teammates(self, data: TeammateData, now: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The teammates' positions (k, 2) and variances (k,) from their recent messages, for
+        those that trusted their own pose and stood."""
+        p = self.params
+        positions, variances = [], []
+        for mate in data.teammates:
+            age = now - mate.sent_ms
+            if 0 <= age <= p.teammate_max_age_ms and mate.pose_quality >= p.teammate_min_quality \
+                    and not mate.fallen:
+                positions.append((mate.pose_field.x_mm, mate.pose_field.y_mm))
+                variances.append((p.teammate_std_mm + p.teammate_speed_mmps * age / 1000.0) ** 2)
+        if not positions:
+            return None
+        return np.array(positions), np.array(variances)
 
     def _teammates_ball(self, ball: TeammatesBall) -> tuple[np.ndarray, np.ndarray] | None:
         p = self.params
@@ -405,13 +457,37 @@ class SelfLocator(Module):
         return (np.array(ball.position_field_mm),
                 _cov(ball.covariance_field_mm2, p.ball_extra_std_mm ** 2))
 
+    def _expected_ball(self, ball: TeammatesBall, sensors: MotionSensorData
+                       ) -> tuple[np.ndarray, float] | None:
+        """The teammates' ball (field) and the head yaw when the ball is fresh and certain
+        enough that a hypothesis placing it in the camera's view should see it."""
+        p = self.params
+        if ball.age_ms < 0 or ball.age_ms > p.ball_miss_max_age_ms \
+                or ball.weight < p.teammates_ball_min_weight or len(sensors.joint_angles_rad) <= _HEAD_YAW:
+            return None
+        a, b, c = ball.covariance_field_mm2
+        largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+        if largest > p.ball_miss_max_std_mm ** 2:
+            return None
+        return np.array(ball.position_field_mm), float(sensors.joint_angles_rad[_HEAD_YAW])
+
+    def _ball_in_view(self, x: np.ndarray, expected_ball: tuple[np.ndarray, float]) -> bool:
+        p = self.params
+        position, head_yaw = expected_ball
+        dx, dy = position[0] - x[0], position[1] - x[1]
+        near, far = p.ball_miss_range_mm
+        if not near <= math.hypot(dx, dy) <= far:
+            return False
+        bearing = math.atan2(dy, dx) - x[2] - head_yaw
+        return abs(wrap_angle(bearing)) <= p.camera_half_fov_rad
+
     # ----------------------------------------------------------------------- correction
-    def _correct(self, percepts: _Percepts, teammates_ball, game: GameState, now: int) -> None:
+    def _correct(self, percepts: _Percepts, cues: _Cues, game: GameState, now: int) -> None:
         p = self.params
         if percepts.feature_count:
             self._last_feature_ms = now
-        cooperative = (teammates_ball is not None and percepts.balls
-                       and now - self._last_feature_ms >= p.cooperative_after_ms)
+        teammates_ball = cues.ball
+        cooperative = now - self._last_feature_ms >= p.cooperative_after_ms
         own_half = game.state in _OWN_HALF_STATES and not game.penalized
         attack = self._attack_sign(game)
         self._associations = []
@@ -424,11 +500,21 @@ class SelfLocator(Module):
                     measurements.landmarks.append(landmark)
                     measurements.point_z.append(z)
                     measurements.point_R.append(R)
+            if cooperative and cues.teammates is not None:
+                for d2, z, R, landmark in self._teammate_fits(h, percepts.teammates, cues.teammates):
+                    frame_score -= 0.5 * p.teammate_score_weight * min(d2, p.ball_gate_chi2)
+                    if d2 <= p.ball_gate_chi2:
+                        measurements.landmarks.append(landmark)
+                        measurements.point_z.append(z)
+                        measurements.point_R.append(R)
             if not measurements.empty():
                 z, R, periods = measurements.stacked()
                 result = pose_ukf.update(h.x, h.P, z, R, periods, measurements.observe,
                                          self.weights)
                 h.x, h.P = result.x, result.P
+            if cues.expected_ball is not None and not percepts.balls \
+                    and self._ball_in_view(h.x, cues.expected_ball):
+                frame_score -= p.ball_miss_penalty
             if own_half and h.x[0] * attack > p.own_half_margin_mm:
                 frame_score -= p.own_half_penalty
             h.score = p.score_forgetting * h.score + frame_score
@@ -552,6 +638,22 @@ class SelfLocator(Module):
         spread = math.log((a[best] * e[best] - b[best] * b[best]) / (var[0] * var[1]))
         return float(distance[best]), int(index[best]), spread
 
+    def _teammate_fits(self, h: Hypothesis, seen, teammates: tuple[np.ndarray, np.ndarray]):
+        """Per robot seen in the own jersey: the Mahalanobis distance^2 to the nearest
+        teammate under ``h``, the measurement, its noise (the teammate's spread added) and
+        that teammate's position."""
+        positions, variances = teammates
+        fits = []
+        for z, R in seen:
+            best = None
+            for position, variance in zip(positions, variances):
+                noise = R + variance * np.eye(2)  # isotropic: the same in every frame
+                d2, _, _ = self._nearest_point(h.x, h.P, z, noise, position[None, :])
+                if best is None or d2 < best[0]:
+                    best = (d2, z, noise, position)
+            fits.append(best)
+        return fits
+
     def _ball_fit(self, h: Hypothesis, balls, teammates_ball):
         """The own ball percept that best fits the teammates' ball under ``h``: its
         Mahalanobis distance^2, measurement, noise and the landmark."""
@@ -584,17 +686,16 @@ class SelfLocator(Module):
             if d2 <= self.params.ball_gate_chi2:
                 self._symmetry_ms = now
 
-    def _spawn(self, percepts: _Percepts, teammates_ball, now: int, odometry: Pose2D) -> None:
+    def _spawn(self, percepts: _Percepts, cues: _Cues, now: int, odometry: Pose2D) -> None:
         p = self.params
+        teammates_ball = cues.ball
         best = self.hypotheses[self.best]
-        if teammates_ball is not None and percepts.balls:
-            mirror = Hypothesis(x=_mirrored(best.x), P=best.P.copy(), score=best.score,
-                                validity=best.validity)
-            if (self._ball_fit(best, percepts.balls, teammates_ball)[0] > p.ball_gate_chi2
-                    and self._ball_fit(mirror, percepts.balls, teammates_ball)[0] <= p.ball_gate_chi2
-                    and not self._represented(mirror.x)):
-                mirror.score = best.score - p.spawn_handicap
-                self.hypotheses.append(mirror)
+        mirror = _mirrored(best.x)
+        if not self._represented(mirror):  # the field's features cannot tell the twins apart:
+            # the twin is tracked too, so that the symmetry cues can choose between them
+            self.hypotheses.append(Hypothesis(x=mirror, P=best.P.copy(),
+                                              score=best.score - p.spawn_handicap,
+                                              validity=best.validity))
         poor = best.validity < p.spawn_validity
         interval = p.spawn_lost_interval_ms if poor else p.spawn_interval_ms
         if now - self._last_spawn_ms < interval:
@@ -604,6 +705,8 @@ class SelfLocator(Module):
         if teammates_ball is not None:
             dynamic["ball"] = teammates_ball[0][None, :]
             points += [PointFeature("ball", (float(z[0]), float(z[1]))) for z, _ in percepts.balls]
+        if cues.teammates is not None:
+            dynamic["teammate"] = cues.teammates[0]
         if len(points) + len(circles) + len(lines) < 2 and not circles:
             return
         self._last_spawn_ms = now
@@ -634,6 +737,8 @@ class SelfLocator(Module):
         """Buffer this frame's features with the odometry they were seen at."""
         for kind, z, _ in percepts.points:
             self._buffer.append((now, kind, (float(z[0]), float(z[1])), odometry))
+        for z, _ in percepts.teammates:
+            self._buffer.append((now, "teammate", (float(z[0]), float(z[1])), odometry))
         if percepts.post_pair is not None:
             for z in (percepts.post_pair[0], percepts.post_pair[2]):
                 self._buffer.append((now, "post", (float(z[0]), float(z[1])), odometry))
