@@ -3,7 +3,8 @@
 A long 5v5 lockstep match (the world's odometry slip on, the mercy rule off, put back into
 Playing after each goal) in phases: the pose error every sim second, the team ball at loss
 0.3, then teleport, return (penalty) and mirrored-belief trials interleaved over the robots,
-then cooperative rounds (a robot without field features by the ball, with and without team
+then cooperative rounds (a robot without field features teleported by the ball, which is
+placed in the view of a localized teammate that stays where it is; with and without team
 messages). Recovered means under 300 mm and 10 deg within the trial's window. More trials
 than one match's team-message budget holds go into further matches (seed + 1, ...).
 Penalties and placements come from the game controller's decisions; a trial whose robot
@@ -76,7 +77,7 @@ class BenchParameters(Struct, frozen=True, forbid_unknown_fields=True):
     cooperative_ball_x_mm: float = 3000.0  # the ball of a cooperative round: |x|, |y| within
     cooperative_ball_y_mm: float = 2000.0
     cooperative_distance_mm: tuple[float, float] = (1000.0, 3000.0)
-    helper_distance_mm: tuple[float, float] = (1000.0, 2000.0)
+    helper_distance_mm: tuple[float, float] = (1000.0, 2000.0)  # the ball ahead of the helper
     facing_spread_rad: float = 0.35  # placed robots face the ball within this
     check_every_ticks: int = 10  # stepping and sampling interval of the trials
     progress_every_s: float = 10.0
@@ -512,27 +513,31 @@ class MatchRun:
         return trial
 
     def _cooperative_round(self, kinds: Mapping[int, str], silent_team: int) -> list[Trial] | None:
-        """Place the ball and, per team of ``kinds`` that has two candidates, a trial robot and
-        a helper; None when no team has or no placement fits."""
+        """Per team of ``kinds`` with two candidates, a trial robot and a helper (the better
+        localized, left where it is): the ball is placed in the view of a helper whose team
+        talks, the trial robots are teleported near it; None when no team has two candidates
+        or no placement fits."""
         chosen: dict[int, tuple[tuple[int, int], tuple[int, int]]] = {}
         for team in kinds:
             free = self.candidates(team)
             if len(free) >= 2:
-                chosen[team] = (free[1], free[0])  # the helper is the better localized
+                chosen[team] = (free[1], free[0])
         if not chosen:
             return None
-        ball = (self.rng.uniform(-self.p.cooperative_ball_x_mm, self.p.cooperative_ball_x_mm),
-                self.rng.uniform(-self.p.cooperative_ball_y_mm, self.p.cooperative_ball_y_mm))
-        moved = {rid for pair in chosen.values() for rid in pair}
-        avoid = self._occupied(exclude=moved, ball=False)
+        moved = {robot for robot, _ in chosen.values()}
+        talking = [helper for team, (_, helper) in chosen.items() if team != silent_team]
+        ball = self._ball_in_view(talking[0] if talking else None, self._occupied(exclude=moved, ball=False))
+        if ball is None:
+            return None
+        avoid = self._occupied(exclude=moved, ball=False) + [ball]
         scene: dict[tuple[int, int], tuple[float, float, float]] = {}
-        for team, (robot, helper) in chosen.items():
-            for rid, distance in ((robot, self.p.cooperative_distance_mm), (helper, self.p.helper_distance_mm)):
-                pose = pose_near(self.rng, ball, distance, avoid, self.p.clearance_mm, self.p.facing_spread_rad)
-                if pose is None:
-                    return None
-                scene[rid] = (pose.x_mm, pose.y_mm, pose.theta_rad)
-                avoid.append((pose.x_mm, pose.y_mm))
+        for robot, _ in chosen.values():
+            pose = pose_near(self.rng, ball, self.p.cooperative_distance_mm, avoid, self.p.clearance_mm,
+                             self.p.facing_spread_rad)
+            if pose is None:
+                return None
+            scene[robot] = (pose.x_mm, pose.y_mm, pose.theta_rad)
+            avoid.append((pose.x_mm, pose.y_mm))
         if silent_team in chosen:
             self.match.control(m.ChannelChange(loss=1.0, team=silent_team))
         trials = []
@@ -547,6 +552,28 @@ class MatchRun:
             self.busy[trial.rid] = trial
             self.figures.trials.append(trial)
         return trials
+
+    def _ball_in_view(self, helper: tuple[int, int] | None, avoid: list[tuple[float, float]],
+                      tries: int = 200) -> tuple[float, float] | None:
+        """A ball spot ``helper_distance_mm`` ahead of the helper (within the placement
+        spread of its heading; anywhere without a helper), inside the cooperative ball area
+        and clear of the robots."""
+        p = self.p
+        truth = self.robot_truth()[helper].pose_field if helper is not None else None
+        for _ in range(tries):
+            if truth is None:
+                x = self.rng.uniform(-p.cooperative_ball_x_mm, p.cooperative_ball_x_mm)
+                y = self.rng.uniform(-p.cooperative_ball_y_mm, p.cooperative_ball_y_mm)
+            else:
+                distance = self.rng.uniform(*p.helper_distance_mm)
+                bearing = truth.theta_rad + self.rng.uniform(-p.facing_spread_rad, p.facing_spread_rad)
+                x = truth.x_mm + distance * math.cos(bearing)
+                y = truth.y_mm + distance * math.sin(bearing)
+            if (abs(x) <= p.cooperative_ball_x_mm and abs(y) <= p.cooperative_ball_y_mm
+                    and all(math.hypot(x - ax, y - ay) >= p.clearance_mm for ax, ay in avoid
+                            if (truth is None or (ax, ay) != (truth.x_mm, truth.y_mm)))):
+                return (x, y)
+        return None
 
     def _sample(self, trial: Trial) -> None:
         if trial.done:

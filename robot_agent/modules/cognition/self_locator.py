@@ -137,7 +137,8 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     spawn_handicap: float = 3.0  # a new hypothesis starts this far below the best score
     spawn_std_mm: float = 200.0
     spawn_std_rad: float = 0.15
-    percept_buffer_ms: int = 1500  # templates use percepts this recent
+    percept_buffer_ms: int = 1500  # templates use percepts this recent ...
+    poor_margin_ms: int = 200  # ... and, once the best is poor, from this before it became so
     # --- validity output
     quality_zero_std_mm: float = 500.0  # position std at which quality reaches 0
     quality_zero_std_rad: float = 0.5
@@ -165,6 +166,7 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
         if not 0.0 <= self.ball_miss_range_mm[0] < self.ball_miss_range_mm[1]:
             raise ValueError("ball_miss_range_mm must be (near, far) with 0 <= near < far")
         for name in ("max_point_updates", "max_line_updates", "percept_buffer_ms", "ball_miss_max_age_ms",
+                     "poor_margin_ms",
                      "spawn_interval_ms", "spawn_lost_interval_ms", "cooperative_after_ms"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0")
@@ -297,6 +299,7 @@ class SelfLocator(Module):
         self._was_fallen = False
         self._last_feature_ms = 0
         self._last_spawn_ms = -10 ** 9
+        self._poor_since_ms: int | None = None  # the best hypothesis explains too little since
         self._symmetry_ms: int | None = None
         self._buffer: deque[tuple[int, str, tuple[float, float], Pose2D]] = deque()
         self._line_buffer: deque[tuple[int, LineFeature, Pose2D]] = deque()
@@ -697,10 +700,16 @@ class SelfLocator(Module):
                                               score=best.score - p.spawn_handicap,
                                               validity=best.validity))
         poor = best.validity < p.spawn_validity
+        if not poor:
+            self._poor_since_ms = None
+        elif self._poor_since_ms is None:
+            self._poor_since_ms = now
         interval = p.spawn_lost_interval_ms if poor else p.spawn_interval_ms
         if now - self._last_spawn_ms < interval:
             return
-        points, lines, circles = self._recent_features(now, odometry)
+        # once poor, only what was seen since (a kidnap: the older percepts are from elsewhere)
+        since = None if self._poor_since_ms is None else self._poor_since_ms - p.poor_margin_ms
+        points, lines, circles = self._recent_features(now, odometry, since)
         dynamic = {}
         if teammates_ball is not None:
             dynamic["ball"] = teammates_ball[0][None, :]
@@ -754,16 +763,20 @@ class SelfLocator(Module):
             while buffer and buffer[0][0] < horizon:
                 buffer.popleft()
 
-    def _recent_features(self, now: int, odometry: Pose2D):
-        """The buffered features in the robot frame now (through the odometry since)."""
+    def _recent_features(self, now: int, odometry: Pose2D, since_ms: int | None = None):
+        """The buffered features (seen at ``since_ms`` or later) in the robot frame now
+        (through the odometry since)."""
         def here(seen_at: Pose2D, q) -> tuple[float, float]:
             return to_parent(pose_delta(odometry, seen_at), *q)
 
-        points = [PointFeature(kind, here(at, q)) for _, kind, q, at in self._buffer]
+        start = -10 ** 12 if since_ms is None else since_ms
+        points = [PointFeature(kind, here(at, q)) for t, kind, q, at in self._buffer if t >= start]
         lines = [LineFeature(here(at, line.start_robot_mm), here(at, line.end_robot_mm))
-                 for _, line, at in self._line_buffer]
+                 for t, line, at in self._line_buffer if t >= start]
         circles = []
-        for _, circle, at in self._circle_buffer:
+        for t, circle, at in self._circle_buffer:
+            if t < start:
+                continue
             delta = pose_delta(odometry, at)
             circles.append(CircleFeature(here(at, circle.position_robot_mm),
                                          wrap_angle(circle.orientation_robot_rad + delta.theta_rad)))
