@@ -36,6 +36,7 @@ from robot_agent.vision.camera_matrix import (
 )
 
 CameraSelection = Literal["alternate", "both"]
+_MAX_TORSO_HEIGHT_MM = 2000.0  # the camera matrix's bound
 _HEAD_YAW = SENSOR_JOINT_NAMES.index("HeadYaw")
 _HEAD_PITCH = SENSOR_JOINT_NAMES.index("HeadPitch")
 _LEG_JOINTS = ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")
@@ -108,6 +109,11 @@ class CameraHardware:
         torso_height_mm = torso_height_from_legs([joints[i] for i in _LEFT_LEG],
                                                  [joints[i] for i in _RIGHT_LEG], roll_rad,
                                                  pitch_rad)
+        if frame.fallen or not 0.0 < torso_height_mm < _MAX_TORSO_HEIGHT_MM:
+            # lying or tipping over: no camera matrix holds, so nothing is seen (a real robot
+            # skips these images too)
+            return CameraImages(time_ms=frame.sim_time_ms,
+                                field_features_visible=snapshot.field_features_visible)
         images = []
         for camera in self.cameras_now():
             model = camera_model_from_sensors(camera, self.renderer.intrinsics, joints[_HEAD_YAW],

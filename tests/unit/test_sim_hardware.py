@@ -46,13 +46,14 @@ def _snapshot(field_features: bool = True) -> SceneSnapshot:
 
 
 def _frame(tick: int = 3, snapshot: SceneSnapshot | None = None, mirror: bool = False,
-           gc: tuple[bytes, ...] = ()) -> SensorFrame:
+           gc: tuple[bytes, ...] = (), fallen: bool = False,
+           accelerometer: Vec3 = Vec3(0.0, 0.0, 9.81)) -> SensorFrame:
     cognition = tick % 3 == 0
     command = MotionOutput(Pose2D(0.0, 0.0, 0.0), None, 0.0, None, HEAD_PITCH_RAD)
-    return SensorFrame(tick, tick * 10, cognition, False, [], list(gc),
+    return SensorFrame(tick, tick * 10, cognition, fallen, [], list(gc),
                        (snapshot or _snapshot()) if cognition else None,
                        joint_angles_rad=joint_truth_from_command(command),
-                       accelerometer_mps2=Vec3(0.0, 0.0, 9.81), mirror_belief=mirror)
+                       accelerometer_mps2=accelerometer, mirror_belief=mirror)
 
 
 def _oracle_hardware() -> SimHardware:
@@ -117,6 +118,17 @@ def _vision(images: CameraImages) -> dict:
     context = ModuleContext(team=1, player=2, config=MatchConfig())
     provider = VisionPerceptProvider(VisionPerceptParameters(), context)
     return _by_type(provider.provide(Inputs({CameraImages: images}, provider.REQUIRES, "t")))
+
+
+@pytest.mark.parametrize("fallen, accelerometer", [
+    (True, Vec3(0.0, 0.0, 9.81)),  # the world says fallen
+    (False, Vec3(0.0, 0.0, -9.81)),  # upside down, not yet flagged: the soles above the torso
+])
+def test_vision_mode_a_lying_robot_sees_nothing_and_does_not_fail(fallen, accelerometer):
+    hardware = SimHardware(CameraHardware(rng=np.random.default_rng(2)))
+    images = _by_type(hardware.sense(_frame(fallen=fallen, accelerometer=accelerometer)))[CameraImages]
+    assert images.images == () and images.time_ms == 30
+    assert all(value == kind() for kind, value in _vision(images).items() if kind is not CameraImages)
 
 
 def test_vision_mode_field_features_off_leaves_the_ball_and_robots():
