@@ -278,6 +278,7 @@ class Figures:
 
     pose_mm: list[float] = field(default_factory=list)
     pose_rad: list[float] = field(default_factory=list)
+    pose_outliers: list[dict[str, Any]] = field(default_factory=list)  # samples not localized
     team_ball_mm: list[float] = field(default_factory=list)
     team_ball_missing: int = 0
     trials: list[Trial] = field(default_factory=list)
@@ -431,6 +432,10 @@ class MatchRun:
             if error is not None:
                 self.figures.pose_mm.append(error[0])
                 self.figures.pose_rad.append(error[1])
+                if not is_recovered(*error, self.p.recovered_mm, self.p.recovered_deg):
+                    self.figures.pose_outliers.append({
+                        "sim_s": round(self.now_s, 2), "robot": f"{rid[0]}.{rid[1]}",
+                        "error_mm": round(error[0], 1), "error_deg": round(math.degrees(error[1]), 1)})
 
     def team_ball_phase(self) -> None:
         self.phase = "team_ball"
@@ -753,6 +758,7 @@ def result(figures: Figures, params: BenchParameters, seed: int, wall_s: float) 
         "modeling_modules": sorted(figures.modeling_modules),
         "timing_windows": figures.timing_windows,
         "pose_samples": len(figures.pose_mm),
+        "pose_outliers": figures.pose_outliers,
         "seed": seed,
         "matches": figures.matches,
         "voided": {kind: sum(1 for t in figures.trials if t.kind == kind and t.void) for kind in KINDS},

@@ -188,6 +188,8 @@ def test_a_short_bench_runs_every_kind_of_trial(tmp_path):
     result = bench_localization(params, seed=5, run_dir=tmp_path)
     assert 12 <= result["pose_samples"] <= 24  # six robots, four seconds; fallen or penalized ones left out
     assert 0.0 <= result["pose_error_mm_mean"] <= result["pose_samples"] * 10_000
+    assert len(result["pose_outliers"]) <= result["pose_samples"]
+    assert all(o["error_mm"] >= 300.0 or o["error_deg"] >= 10.0 for o in result["pose_outliers"])
     assert result["team_ball_samples"] + result["team_ball_missing"] <= 18
     trials = result["trials"]
     assert {trial["kind"] for trial in trials} == {"teleport", "return", "cooperative",

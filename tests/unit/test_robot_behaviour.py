@@ -194,17 +194,20 @@ def test_teammates_ball_is_used_when_the_own_is_lost():
     assert request.head_yaw_rad == pytest.approx(0.0)  # looks towards the team ball
 
 
-def test_the_team_ball_not_found_where_the_head_looks_starts_a_scan_then_a_new_look():
-    """The own pose may be wrong (mirrored): after 2 s at the team ball the head scans a period."""
+def test_the_team_ball_not_found_where_the_head_looks_is_looked_for_mirrored_then_scanned():
+    """The own pose may be wrong (mirrored): after 1 s at the team ball the head looks 1 s at
+    where the ball would be seen from the mirrored pose, then scans a period, then again."""
     behaviour = _behaviour()
     pose = Pose2D(-2000.0, 0.0, 0.0)
     yaws = {}
-    for time_ms in range(10_000, 18_500, 500):
+    for time_ms in range(10_000, 17_500, 250):
         mate = _mate(3, (3500.0, 3000.0), (1000.0, 3000.0), time_ms=time_ms)
         yaws[time_ms] = _decide(behaviour, pose, None, teammates=[mate], time_ms=time_ms)[0].head_yaw_rad
     at_ball = math.atan2(3000.0, 3000.0)
-    assert [yaws[t] for t in (10_000, 11_000, 11_500)] == pytest.approx([at_ball] * 3)
-    scan = [yaws[t] for t in range(12_000, 16_000, 500)]
+    at_mirror = math.atan2(-3000.0, 1000.0)  # (-1000, -3000) seen from (-2000, 0)
+    assert [yaws[t] for t in (10_000, 10_500, 10_750)] == pytest.approx([at_ball] * 3)
+    assert [yaws[t] for t in (11_000, 11_500, 11_750)] == pytest.approx([at_mirror] * 3)
+    scan = [yaws[t] for t in range(12_000, 16_000, 250)]
     assert max(scan) == pytest.approx(1.0) and min(scan) == pytest.approx(-1.0)
     assert yaws[16_000] == pytest.approx(at_ball)  # and looks again
 

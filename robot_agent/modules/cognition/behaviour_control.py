@@ -71,8 +71,9 @@ class BehaviourParameters(Struct, frozen=True, forbid_unknown_fields=True):
     head_ball_max_age_ms: int = 1000  # look at the ball estimate while it is this fresh
     head_scan_amplitude_rad: float = 1.0
     head_scan_period_ms: int = 4000
-    head_team_ball_look_ms: int = 2000  # the team's ball not seen after looking this long:
-    # scan one period, then look again (the own pose may be wrong, e.g. mirrored)
+    head_team_ball_look_ms: int = 1000  # the team's ball not seen after looking this long:
+    # the own pose may be mirrored, so look where the ball would be then (the team ball
+    # mirrored through the centre) as long, then scan one period, then look again
     head_yaw_limit_rad: float = 2.0
 
     def __post_init__(self) -> None:
@@ -303,13 +304,15 @@ class BehaviourControl(Module):
             team_ball = self._ball_field(BallModel(), team, now)
             if self._team_ball_since_ms is None or team_ball is None:
                 self._team_ball_since_ms = None if team_ball is None else now
-            looking = team_ball is not None and (now - self._team_ball_since_ms) % (
-                p.head_team_ball_look_ms + p.head_scan_period_ms) < p.head_team_ball_look_ms
-            if not looking:
+            look = p.head_team_ball_look_ms
+            cycle = -1 if team_ball is None else \
+                (now - self._team_ball_since_ms) % (2 * look + p.head_scan_period_ms)
+            if not 0 <= cycle < 2 * look:
                 phase = (now % p.head_scan_period_ms) / p.head_scan_period_ms
                 triangle = 4.0 * abs(phase - 0.5) - 1.0  # -1 .. 1 .. -1
                 return p.head_scan_amplitude_rad * triangle
-            x, y = to_local(pose, *team_ball)
+            sign = 1.0 if cycle < look else -1.0
+            x, y = to_local(pose, sign * team_ball[0], sign * team_ball[1])
         return max(-p.head_yaw_limit_rad, min(p.head_yaw_limit_rad, math.atan2(y, x)))
 
 
