@@ -187,6 +187,17 @@ def test_own_half_in_ready_picks_the_right_twin():
     assert distance < 150.0 and angle < 0.06
 
 
+def test_a_ready_after_a_goal_does_not_pull_a_robot_into_its_own_half():
+    """After a goal the robots walk back from wherever they are: no own-half cue then."""
+    truth = Pose2D(2600.0, -1300.0, 0.2)  # team 1 in the opponent half
+    locator = _locator(truth, start_std_mm=50.0, start_std_rad=0.05)
+    clock = _Clock()
+    _run_with_oracle(locator, truth, cycles=50, clock=clock, game=GameState(state="playing"))
+    pose = _run_with_oracle(locator, truth, cycles=150, clock=clock, game=GameState(state="ready"))
+    distance, angle = _errors(pose, truth)
+    assert distance < 150.0 and angle < 0.06
+
+
 def test_the_teammates_ball_corrects_a_mirrored_belief():
     truth = Pose2D(1800.0, -900.0, 0.5)
     locator = _locator(truth, start_std_mm=50.0, start_std_rad=0.05)

@@ -72,7 +72,9 @@ from robot_agent.representations import (
 
 log = logging.getLogger(__name__)
 
-_OWN_HALF_STATES = frozenset(("initial", "ready", "set"))
+_OWN_HALF_STATES = frozenset(("initial", "set"))  # and Ready straight after Initial: every
+# robot is in its own half then (placed on the touchline, or set up for the kick-off); a
+# Ready after a goal or a timeout starts wherever the robots are
 _RETURN_STEP_MM = 500.0  # the referee's spacing of re-entry spots along the touchline
 _HEAD_YAW = SENSOR_JOINT_NAMES.index("HeadYaw")
 
@@ -104,7 +106,8 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     twin_switch_margin: float = 15.0  # ... and the mirror twin of a valid best this much
     twin_mm: float = 1000.0  # a hypothesis this close to the mirrored best is its twin
     twin_rad: float = 0.5
-    own_half_penalty: float = 3.0  # per frame, in Initial/Ready/Set, for the opponent half
+    own_half_penalty: float = 3.0  # per frame, in Initial/Set (Ready after Initial), for the
+    # opponent half
     own_half_margin_mm: float = 500.0
     ball_score_weight: float = 1.0  # the teammates' ball against the own ball percept
     ball_gate_chi2: float = 9.21
@@ -299,7 +302,9 @@ class SelfLocator(Module):
         self._was_fallen = False
         self._last_feature_ms = 0
         self._last_spawn_ms = -10 ** 9
-        self._poor_since_ms: int | None = None  # the best hypothesis explains too little since
+        self._poor_since_ms: int | None = None
+        self._state = "initial"  # the game state of the last frame
+        self._ready_from_initial = False  # the best hypothesis explains too little since
         self._symmetry_ms: int | None = None
         self._buffer: deque[tuple[int, str, tuple[float, float], Pose2D]] = deque()
         self._line_buffer: deque[tuple[int, LineFeature, Pose2D]] = deque()
@@ -316,6 +321,9 @@ class SelfLocator(Module):
             for h in self.hypotheses:
                 h.x = _mirrored(h.x)
         self._handle_penalty(game)
+        if game.state != self._state:
+            self._ready_from_initial = game.state == "ready" and self._state == "initial"
+            self._state = game.state
         self._handle_fall(inputs[FallDownState].fallen)
         try:
             self._predict(odometry)
@@ -491,7 +499,7 @@ class SelfLocator(Module):
             self._last_feature_ms = now
         teammates_ball = cues.ball
         cooperative = now - self._last_feature_ms >= p.cooperative_after_ms
-        own_half = game.state in _OWN_HALF_STATES and not game.penalized
+        own_half = (game.state in _OWN_HALF_STATES or self._ready_from_initial) and not game.penalized
         attack = self._attack_sign(game)
         self._associations = []
         for h in self.hypotheses:
@@ -562,8 +570,8 @@ class SelfLocator(Module):
             out.point_z.append(z)
             out.point_R.append(R)
         line_matches = []
-        for start, end, var in percepts.lines:
-            d2, line, spread = self._nearest_line(x, P, start, end, var)
+        fits = self._nearest_lines(x, P, percepts.lines) if percepts.lines else ()
+        for (start, end, var), (d2, line, spread) in zip(percepts.lines, fits):
             if d2 <= gate:
                 line_matches.append((float(np.linalg.norm(start) + np.linalg.norm(end)), start,
                                      end, var, line))
@@ -609,37 +617,43 @@ class SelfLocator(Module):
         spread = math.log(det_S / (R[0, 0] * R[1, 1] - R[0, 1] * R[0, 1]))
         return float(distance[best]), landmarks[best], spread
 
-    def _nearest_line(self, x: np.ndarray, P: np.ndarray, start: np.ndarray, end: np.ndarray,
-                      var: np.ndarray) -> tuple[float, int, float]:
-        """Mahalanobis distance^2 of a seen segment to the best field line (both end points
-        onto the line), and that line's index; lines of another direction or beyond the
-        segment's reach are not candidates."""
+    def _nearest_lines(self, x: np.ndarray, P: np.ndarray, segments) -> list[tuple[float, int, float]]:
+        """Per seen segment (start, end, per-end variance): the Mahalanobis distance^2 to the
+        best field line (both end points onto the line), that line's index and log(det S /
+        det R); lines of another direction or beyond the segment's reach are not candidates
+        (distance inf, index -1). All segments against all lines at once."""
         lines = self.model.lines
         c, s = math.cos(x[2]), math.sin(x[2])
-        ends = [np.array([x[0] + c * q[0] - s * q[1], x[1] + s * q[0] + c * q[1]]) for q in (start, end)]
-        seen_angle = math.atan2(ends[1][1] - ends[0][1], ends[1][0] - ends[0][0])
-        angle_gap = np.abs(pose_ukf.wrap(lines.angle_rad - seen_angle, math.pi))
-        along = np.stack([lines.direction @ e for e in ends], axis=1)
+        q = np.array([[start, end] for start, end, _ in segments])  # (m, 2 ends, 2) robot frame
+        var = np.array([v for _, _, v in segments])  # (m, 2)
+        rotated = np.stack([c * q[..., 0] - s * q[..., 1], s * q[..., 0] + c * q[..., 1]], axis=-1)
+        ends = rotated + x[:2]  # field frame
+        seen_angle = np.arctan2(ends[:, 1, 1] - ends[:, 0, 1], ends[:, 1, 0] - ends[:, 0, 0])
+        angle_gap = np.abs(pose_ukf.wrap(lines.angle_rad[None, :] - seen_angle[:, None], math.pi))
+        along = ends @ lines.direction.T  # (m, 2, L)
         margin = self.params.line_overlap_margin_mm
         near = ((angle_gap <= 3.0 * math.sqrt(P[2, 2]) + 0.15)
-                & (along.min(axis=1) >= lines.extent[:, 0] - margin)
-                & (along.max(axis=1) <= lines.extent[:, 1] + margin))
-        if not near.any():
-            return math.inf, -1, 0.0
-        index = np.flatnonzero(near)
-        n = lines.normal[index]  # (k, 2)
-        r = np.stack([n @ e for e in ends], axis=1) - lines.offset[index, None]  # (k, 2)
-        J = np.empty((len(index), 2, 3))
-        for j, q in enumerate((start, end)):
-            rq = np.array([-s * q[0] - c * q[1], c * q[0] - s * q[1]])  # d(R q)/d theta
-            J[:, j, 0], J[:, j, 1], J[:, j, 2] = n[:, 0], n[:, 1], n @ rq
-        S = np.einsum("nij,jk,nlk->nil", J, P, J) + np.diag(var)
-        a, b, e = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
-        y0, y1 = r[:, 0], r[:, 1]
-        distance = (e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * e - b * b)
-        best = int(np.argmin(distance))
-        spread = math.log((a[best] * e[best] - b[best] * b[best]) / (var[0] * var[1]))
-        return float(distance[best]), int(index[best]), spread
+                & (along.min(axis=1) >= lines.extent[None, :, 0] - margin)
+                & (along.max(axis=1) <= lines.extent[None, :, 1] + margin))
+        r = ends @ lines.normal.T - lines.offset[None, None, :]  # (m, 2, L)
+        turn = np.stack([-rotated[..., 1], rotated[..., 0]], axis=-1)  # d(R q)/d theta, (m, 2, 2)
+        J = np.empty((len(q), len(lines.offset), 2, 3))  # (m, L, end, state)
+        J[..., 0] = lines.normal[None, :, None, 0]
+        J[..., 1] = lines.normal[None, :, None, 1]
+        J[..., 2] = np.einsum("mjk,lk->mlj", turn, lines.normal)
+        S = np.einsum("mlia,ab,mljb->mlij", J, P, J)
+        S[..., 0, 0] += var[:, None, 0]
+        S[..., 1, 1] += var[:, None, 1]
+        a, b, e = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
+        y0, y1 = r[:, 0, :], r[:, 1, :]
+        det = a * e - b * b
+        distance = np.where(near, (e * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / det, np.inf)
+        best = np.argmin(distance, axis=1)
+        rows = np.arange(len(q))
+        found = near[rows, best]
+        spread = np.log(np.where(found, det[rows, best], var[:, 0] * var[:, 1]) / (var[:, 0] * var[:, 1]))
+        return [(float(distance[i, best[i]]), int(best[i]), float(spread[i])) if found[i]
+                else (math.inf, -1, 0.0) for i in rows]
 
     def _teammate_fits(self, h: Hypothesis, seen, teammates: tuple[np.ndarray, np.ndarray]):
         """Per robot seen in the own jersey: the Mahalanobis distance^2 to the nearest
