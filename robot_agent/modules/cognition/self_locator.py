@@ -103,7 +103,7 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     score_forgetting: float = 0.95  # per frame: evidence of about 20 frames counts
     validity_rate: float = 0.1  # running share of explained percepts: weight of a frame
     switch_margin: float = 2.0  # another hypothesis must score this much better to be best
-    twin_switch_margin: float = 15.0  # ... and the mirror twin of a valid best this much
+    twin_switch_margin: float = 15.0  # ... and the best's mirror twin this much
     twin_mm: float = 1000.0  # a hypothesis this close to the mirrored best is its twin
     twin_rad: float = 0.5
     own_half_penalty: float = 3.0  # per frame, in Initial/Set (Ready after Initial), for the
@@ -693,15 +693,25 @@ class SelfLocator(Module):
         current = self.hypotheses[self.best]
         twin = self._near(_mirrored(current.x), self.hypotheses[candidate].x,
                           p.twin_mm, p.twin_rad)
-        margin = p.twin_switch_margin if twin and current.validity >= p.spawn_validity \
-            else p.switch_margin
-        if scores[candidate] > scores[self.best] + margin:
+        exact = self._near(_mirrored(current.x), self.hypotheses[candidate].x, p.merge_mm,
+                           p.merge_rad)
+        if twin and not exact:
+            # a better fit near the mirrored side (a template, not the tracked twin): its own
+            # twin fits as well, so the best moves there and keeps its side
+            if scores[candidate] > scores[self.best] + p.switch_margin:
+                better = self.hypotheses[candidate]
+                current.x, current.P = _mirrored(better.x), better.P.copy()
+                current.score, current.validity = better.score, better.validity
+        elif scores[candidate] > scores[self.best] + (p.twin_switch_margin if twin else p.switch_margin):
+            # the tracked twin fits the field exactly as well, however poorly: only the
+            # symmetry cues may switch to it
             self.best = candidate
         if teammates_ball is not None and percepts.balls:
             h = self.hypotheses[self.best]
-            d2 = self._ball_fit(h, percepts.balls, teammates_ball)[0]
-            if d2 <= self.params.ball_gate_chi2:
-                self._symmetry_ms = now
+            mirror = Hypothesis(x=_mirrored(h.x), P=h.P, score=h.score, validity=h.validity)
+            if (self._ball_fit(h, percepts.balls, teammates_ball)[0] <= p.ball_gate_chi2
+                    and self._ball_fit(mirror, percepts.balls, teammates_ball)[0] > p.ball_gate_chi2):
+                self._symmetry_ms = now  # the ball tells the halves apart (not near the centre)
 
     def _spawn(self, percepts: _Percepts, cues: _Cues, now: int, odometry: Pose2D) -> None:
         p = self.params
@@ -806,7 +816,11 @@ class SelfLocator(Module):
             h = self.hypotheses[i]
             if h is not best and h.score < best.score - p.prune_margin:
                 continue
-            if any(self._near(k.x, h.x, p.merge_mm, p.merge_rad) for k in kept):
+            near = next((k for k in kept if self._near(k.x, h.x, p.merge_mm, p.merge_rad)), None)
+            if near is not None:
+                if h.score > near.score:  # only the best comes before a better one: it moves
+                    # there, as its twin would merge into the better one on the other side
+                    near.x, near.P, near.score, near.validity = h.x, h.P, h.score, h.validity
                 continue
             kept.append(h)
             if len(kept) >= p.max_hypotheses:
