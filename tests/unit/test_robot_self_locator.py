@@ -313,6 +313,30 @@ def test_coinciding_hypotheses_merge_and_poor_ones_are_pruned():
     assert kept == [(1000.0, 0.0), (-1000.0, 0.0), (-2000.0, 2000.0)]  # the twin is kept
 
 
+def test_the_best_moves_onto_a_better_hypothesis_beside_it_and_keeps_its_side():
+    """A better hypothesis within the merge distance of the best replaces it (as the one beside
+    the twin would replace the twin): merging must not favour the mirrored side."""
+    locator = _locator(Pose2D(1000.0, 0.0, 0.0))
+    base = locator.hypotheses[0]
+    locator.hypotheses.append(Hypothesis(x=np.array([1150.0, 60.0, 0.1]), P=base.P.copy() * 0.5,
+                                         score=base.score + 1.5, validity=0.9))  # within the hysteresis
+    _step(locator, _Clock())
+    best, twin = locator.hypotheses[0], locator.hypotheses[1]
+    assert best.x[:2] == pytest.approx([1150.0, 60.0], abs=1.0) and best.validity == pytest.approx(0.9)
+    assert math.hypot(twin.x[0] + best.x[0], twin.x[1] + best.x[1]) < 250.0  # still its twin
+
+
+def test_a_poor_best_does_not_lose_its_side_to_a_slightly_better_twin():
+    """However little the best explains, its mirror twin needs the twin margin."""
+    locator = _locator(Pose2D(1000.0, 500.0, 0.3))
+    base = locator.hypotheses[0]
+    base.validity = 0.2
+    locator.hypotheses.append(Hypothesis(x=np.array([-1000.0, -500.0, 0.3 - math.pi]), P=base.P.copy(),
+                                         score=base.score + 5.0, validity=0.2))
+    pose = _step(locator, _Clock())
+    assert pose.pose_field.x_mm == pytest.approx(1000.0, abs=1.0)
+
+
 def test_a_broken_covariance_is_repaired_not_raised():
     truth = Pose2D(3000.0, 0.0, 0.0)
     locator = _locator(truth)
