@@ -127,7 +127,7 @@ class RobotBeliefs(Struct, frozen=True):
 
 
 class WindowTiming(Struct, array_like=True, frozen=True):
-    """Run times of one module over a window (wall-clock ms)."""
+    """Run times of one module over a window (CPU ms of the robot's thread)."""
 
     mean_ms: float
     max_ms: float
@@ -135,8 +135,9 @@ class WindowTiming(Struct, array_like=True, frozen=True):
 
 
 class RobotTimings(Struct, frozen=True):
-    """Run times of a robot's modules over one sim second (wall-clock ms of each run, as
-    the stack's scheduler measures it): wall-clock data, recorded outside the log digest."""
+    """Run times of a robot's modules over one sim second (CPU ms of each run in the robot's
+    thread, as the stack's scheduler measures it): measured, not simulated, so recorded
+    outside the log digest."""
 
     start_ms: int  # sim time of the window's first tick
     end_ms: int  # sim time of its last tick

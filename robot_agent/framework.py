@@ -9,7 +9,8 @@
   from those declarations. Representations it does not provide itself must be declared
   as the cycle's inputs (what the hardware layer or the other cycle provides). It
   rejects two providers of one type, a missing provider, and dependency cycles.
-* Every module is timed per run (``time.perf_counter``, used for timing only).
+* Every module is timed per run in CPU time of the robot's thread (``time.thread_time``:
+  other processes on the same cores do not inflate it), used for timing only.
 * Debug outputs: a module lists its ``DEBUG_OUTPUTS``; it computes one only when
   :meth:`Module.debug_requested` says someone subscribed, then :meth:`Module.debug`
   publishes it into the shared :class:`DebugChannel`.
@@ -306,7 +307,7 @@ class Scheduler:
         if missing:
             raise SchedulerError(f"{self.cycle} cycle: inputs missing on the blackboard: "
                                  f"{_names(missing)}")
-        clock = time.perf_counter
+        clock = time.thread_time
         recorder = self.recorder
         for i, (module, requires, provides) in enumerate(self._steps):
             view = Inputs(board, requires, module.name())

@@ -205,11 +205,11 @@ class RobotStack:
     # ----------------------------------------------------------------------- cycles
     def tick(self, frame: SensorFrame) -> StackOutput:
         board = self.board
-        start = time.perf_counter()
+        start = time.thread_time()
         for representation in self.hardware.sense(frame):
             board[type(representation)] = representation
         self._sense_time["cognition_tick" if frame.cognition else "motion_tick"].add(
-            (time.perf_counter() - start) * 1000.0)
+            (time.thread_time() - start) * 1000.0)
         beliefs = team_message = gc_return = None
         if frame.cognition:
             self.cognition.run(board)
