@@ -111,7 +111,7 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     own_half_margin_mm: float = 500.0
     ball_score_weight: float = 1.0  # the teammates' ball against the own ball percept
     ball_gate_chi2: float = 9.21
-    teammates_ball_max_age_ms: int = 6000  # (its covariance grows with the age)
+    teammates_ball_max_age_ms: int = 3000
     teammates_ball_min_weight: float = 0.2
     # the teammates' ball where a hypothesis says the camera looks, but no ball seen: the
     # negative cue that tells a mirrored belief (its head looks at the mirrored ball) apart
