@@ -728,7 +728,11 @@ class SelfLocator(Module):
             self._poor_since_ms = None
         elif self._poor_since_ms is None:
             self._poor_since_ms = now
-        interval = p.spawn_lost_interval_ms if poor else p.spawn_interval_ms
+        # a ball-only robot (no field feature for a while) that sees the ball and a teammate
+        # may be anywhere: templates as often as when lost, while the teammate's message is fresh
+        searching = poor or (now - self._last_feature_ms >= p.cooperative_after_ms
+                             and cues.teammates is not None and bool(percepts.teammates))
+        interval = p.spawn_lost_interval_ms if searching else p.spawn_interval_ms
         if now - self._last_spawn_ms < interval:
             return
         # once poor, only what was seen since (a kidnap: the older percepts are from elsewhere)
