@@ -7,7 +7,9 @@ messages, with hysteresis) is the striker: it walks to the kick pose behind the 
 (the ball before one foot, facing along the line from the ball to the opponent goal),
 passing the ball at the side when it is in front of it, and kicks towards the goal. The
 others keep a supporting position behind the ball. Without any ball knowledge the
-striker stands while the head scans, then turns on the spot.
+striker stands while the head scans, then turns on the spot. The head looks at the own
+ball while it is fresh; else at the teammates' ball for 1 s, then 1 s where that ball would
+be seen from the mirrored pose (so that a mirrored belief meets the ball), then it scans.
 
 The walk takes a request about 1 s late (the motion engine's preview), so decisions that
 end a walk use the pose the robot will have then (``MotionEngineState.after_preview_robot``
