@@ -531,7 +531,8 @@ class MatchRun:
             return None
         moved = {robot for robot, _ in chosen.values()}
         talking = [helper for team, (_, helper) in chosen.items() if team != silent_team]
-        ball = self._ball_in_view(talking[0] if talking else None, self._occupied(exclude=moved, ball=False))
+        helper = talking[0] if talking else None
+        ball = self._ball_spot_ahead_of(helper, self._occupied(exclude=moved | {helper}, ball=False))
         if ball is None:
             return None
         avoid = self._occupied(exclude=moved, ball=False) + [ball]
@@ -558,11 +559,11 @@ class MatchRun:
             self.figures.trials.append(trial)
         return trials
 
-    def _ball_in_view(self, helper: tuple[int, int] | None, avoid: list[tuple[float, float]],
-                      tries: int = 200) -> tuple[float, float] | None:
+    def _ball_spot_ahead_of(self, helper: tuple[int, int] | None, avoid: list[tuple[float, float]],
+                            tries: int = 200) -> tuple[float, float] | None:
         """A ball spot ``helper_distance_mm`` ahead of the helper (within the placement
         spread of its heading; anywhere without a helper), inside the cooperative ball area
-        and clear of the robots."""
+        and clear of ``avoid`` (the other robots)."""
         p = self.p
         truth = self.robot_truth()[helper].pose_field if helper is not None else None
         for _ in range(tries):
@@ -575,8 +576,7 @@ class MatchRun:
                 x = truth.x_mm + distance * math.cos(bearing)
                 y = truth.y_mm + distance * math.sin(bearing)
             if (abs(x) <= p.cooperative_ball_x_mm and abs(y) <= p.cooperative_ball_y_mm
-                    and all(math.hypot(x - ax, y - ay) >= p.clearance_mm for ax, ay in avoid
-                            if (truth is None or (ax, ay) != (truth.x_mm, truth.y_mm)))):
+                    and all(math.hypot(x - ax, y - ay) >= p.clearance_mm for ax, ay in avoid)):
                 return (x, y)
         return None
 

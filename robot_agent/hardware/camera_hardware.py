@@ -33,10 +33,10 @@ from robot_agent.vision.camera_matrix import (
     body_tilt_from_accelerometer,
     camera_model_from_sensors,
     torso_height_from_legs,
+    valid_torso_height,
 )
 
 CameraSelection = Literal["alternate", "both"]
-_MAX_TORSO_HEIGHT_MM = 2000.0  # the camera matrix's bound
 _HEAD_YAW = SENSOR_JOINT_NAMES.index("HeadYaw")
 _HEAD_PITCH = SENSOR_JOINT_NAMES.index("HeadPitch")
 _LEG_JOINTS = ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")
@@ -109,7 +109,7 @@ class CameraHardware:
         torso_height_mm = torso_height_from_legs([joints[i] for i in _LEFT_LEG],
                                                  [joints[i] for i in _RIGHT_LEG], roll_rad,
                                                  pitch_rad)
-        if frame.fallen or not 0.0 < torso_height_mm < _MAX_TORSO_HEIGHT_MM:
+        if frame.fallen or not valid_torso_height(torso_height_mm):
             # lying or tipping over: no camera matrix holds, so nothing is seen (a real robot
             # skips these images too)
             return CameraImages(time_ms=frame.sim_time_ms,

@@ -31,12 +31,17 @@ from robot_agent.vision.object_scans import ground_covariance
 MM_PER_M = 1000.0
 
 
+def valid_torso_height(torso_height_mm: float) -> bool:
+    """Whether a camera matrix can stand on this torso height (mm): an upright robot's."""
+    return 0.0 < torso_height_mm < 2000.0
+
+
 def camera_model_from_sensors(camera: CameraName, intrinsics: CameraIntrinsics,
                               head_yaw_rad: float, head_pitch_rad: float, torso_height_mm: float,
                               body_roll_rad: float = 0.0, body_pitch_rad: float = 0.0,
                               ) -> CameraModel:
     """The camera model in the robot frame from head joints, torso height and body tilt."""
-    if not 0.0 < torso_height_mm < 2000.0:
+    if not valid_torso_height(torso_height_mm):
         raise ValueError("torso_height_mm must be within (0, 2000)")
     return CameraModel.for_nao(camera, intrinsics, torso_height_mm=torso_height_mm,
                                head_yaw_rad=head_yaw_rad, head_pitch_rad=head_pitch_rad,
