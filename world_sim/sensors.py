@@ -24,9 +24,12 @@ cycle commanded)
   limits), or, when a command carries none, ``STAND_POSE`` with ``HeadYaw`` /
   ``HeadPitch`` from ``head_yaw_rad`` / ``head_pitch_rad``. Held until the next command
   (an ideal servo that is always at its target).
-* Accelerometer: upright, the body's planar acceleration over the tick
-  ((v_end - v_start) / tick of the planar joint, field frame, turned into the robot frame)
-  in x and y, and +g in z. Lying (fallen), gravity only: -g times the unit direction the
+* Accelerometer: upright, the body's planar acceleration in x and y (robot frame), and +g
+  in z. The acceleration is that of the planar joint's velocity low-passed with
+  ``acceleration_time_constant_s`` (field frame, turned into the robot frame): the odometry
+  slip moves the body with a fresh velocity error every tick (a stand-in for how a walk
+  departs from its plan, not a jerk the torso feels), and read raw those steps were 3.5 m/s^2
+  rms on a walking robot, which its tilt filter took for 0.03 rad of roll and pitch. Lying (fallen), gravity only: -g times the unit direction the
   robot fell in (robot frame), i.e. (-9.81, 0, 0) on the front, (+9.81, 0, 0) on the back.
 * Gyro: upright (0, 0, yaw rate of the body); lying: 0.
 * FSR: the robot's weight (``robot_mass_kg`` kg-force) split between the feet by a gait
@@ -46,8 +49,8 @@ cycle commanded)
   values always sum to the robot's weight. Lying: 0.
 The kinematic readings are not measured: they only have to look plausible to the robot's
 software (a fall detector, a support-foot switch, a gyro-aided odometry). The planar
-acceleration is the velocity change since the previous reading (the server reads every
-tick, so it is the tick's). Noise is drawn ``NOISE_BATCH`` readings at a time (one numpy
+acceleration is the change of the low-passed velocity since the previous reading (the
+server reads every tick). Noise is drawn ``NOISE_BATCH`` readings at a time (one numpy
 call). Cost: about 25-35 us per ``PhysicsWorld.sensors`` call (2 shared vCPUs).
 """
 
@@ -146,6 +149,7 @@ class SensorParams:
     cop_mm: tuple[float, float] = (0.0, 0.0)  # CoP of a foot at rest, left foot frame (x, y); mirrored for the right
     walk_speed_threshold_mmps: float = 1.0  # the gait clock runs at this commanded speed or more
     walk_turn_threshold_radps: float = 0.01  # or at this commanded turn rate or more
+    acceleration_time_constant_s: float = 0.05  # low-pass of the velocity the accelerometer reads
 
     def __post_init__(self) -> None:
         _check_bias("joint_angle", self.joint_angle, N_JOINTS)
@@ -164,6 +168,8 @@ class SensorParams:
             raise ValueError("cop_mm must be (x, y)")
         if self.walk_speed_threshold_mmps < 0 or self.walk_turn_threshold_radps < 0:
             raise ValueError("walk thresholds must be >= 0")
+        if not self.acceleration_time_constant_s > 0:
+            raise ValueError("acceleration_time_constant_s must be > 0")
 
     def nao_params(self) -> NaoSensorParams:
         """The same noise for the dynamic fidelity's ``DynamicNao``."""
@@ -236,8 +242,8 @@ class KinematicSensorModel:
 
     The physics calls ``command`` for every executed motion command and ``advance_gait``
     once per tick; ``observe`` with the body's state when the readings are wanted (the
-    planar acceleration is the velocity change since the previous observation at an
-    earlier sim time, so reading every tick gives the per-tick acceleration); ``truth``
+    planar acceleration is the change of the low-passed velocity since the previous
+    observation at an earlier sim time); ``truth``
     and ``read`` then give the readings.
     """
 
@@ -264,7 +270,7 @@ class KinematicSensorModel:
         self._joints: list[float] = _STAND_LIST
         self._command: MotionOutput | None = None  # not yet turned into joint angles
         self._phase = 0.0
-        self._velocity = (0.0, 0.0)  # field frame, m/s, at _time_s
+        self._velocity = (0.0, 0.0)  # low-passed, field frame, m/s, at _time_s
         self._time_s = float(time_s)
         self._acceleration = (0.0, 0.0)  # robot frame, m/s^2
         self._yaw_rate = 0.0
@@ -287,10 +293,12 @@ class KinematicSensorModel:
         c, s = math.cos(theta_rad), math.sin(theta_rad)
         elapsed = time_s - self._time_s
         if elapsed > 1e-9:
-            ax = (vx_mps - self._velocity[0]) / elapsed
-            ay = (vy_mps - self._velocity[1]) / elapsed
+            share = -math.expm1(-elapsed / self.params.acceleration_time_constant_s)
+            ax = share * (vx_mps - self._velocity[0]) / elapsed
+            ay = share * (vy_mps - self._velocity[1]) / elapsed
             self._acceleration = (c * ax + s * ay, -s * ax + c * ay)
-            self._velocity = (vx_mps, vy_mps)
+            self._velocity = (self._velocity[0] + share * (vx_mps - self._velocity[0]),
+                              self._velocity[1] + share * (vy_mps - self._velocity[1]))
             self._time_s = float(time_s)
         self._yaw_rate = yaw_rate_radps
         if lying_direction_field is None:

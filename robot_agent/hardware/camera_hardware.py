@@ -10,10 +10,13 @@ Noise comes from the generator given at construction: same frames, same images.
 
 The camera model handed to the vision is built from what the robot itself senses, never
 from the snapshot: head yaw and pitch from the measured joint angles, the torso height
-from the legs' forward kinematics and the body roll and pitch from the accelerometer
-(vision.camera_matrix; upright when the frame has no accelerometer reading), with the
-torso at the robot-frame origin. A frame without joint angles gives no images (no
-camera matrix without them).
+from the legs' forward kinematics and the body roll and pitch from the inertial filter
+(the motion engine's complementary filter of gyro and accelerometer, fed on every motion
+tick, with ``tilt_time_constant_s``; upright before the first accelerometer reading), with
+the torso at the robot-frame origin. The raw accelerometer is no tilt sensor while the
+body accelerates: a walking kinematic robot read up to 0.7 rad of tilt from it, and every
+ground percept beyond a metre was then off by metres. A frame without joint angles gives
+no images (no camera matrix without them).
 """
 
 from __future__ import annotations
@@ -23,14 +26,15 @@ from typing import Any, Literal
 import numpy as np
 from msgspec import Struct
 
+from match_runtime.config import MOTION_TICK_MS
 from match_runtime.field import FIELD, FieldDimensions
 from match_runtime.messages import SensorFrame
 from robot_agent.hardware.camera.renderer import CameraImageParameters, CameraRenderer
 from robot_agent.hardware.camera.scene import scene_from_snapshot
 from robot_agent.motion_engine.nao_model import SENSOR_JOINT_NAMES
+from robot_agent.motion_engine.walking_engine import InertialFilter
 from robot_agent.representations import Representation
 from robot_agent.vision.camera_matrix import (
-    body_tilt_from_accelerometer,
     camera_model_from_sensors,
     torso_height_from_legs,
     valid_torso_height,
@@ -67,12 +71,18 @@ class CameraImages(Representation):
 class CameraHardwareParameters(Struct, frozen=True, forbid_unknown_fields=True):
     cameras: CameraSelection = "alternate"
     image: CameraImageParameters = CameraImageParameters()
+    # the inertial filter's trust in the accelerometer against the integrated gyro: slower
+    # than the fall detection's 0.5 s, because every metre of range a ground percept has
+    # rests on the camera's pitch (0.01 rad: 180 mm at 3 m)
+    tilt_time_constant_s: float = 2.0
 
     def __post_init__(self) -> None:
         if self.cameras not in ("alternate", "both"):
             raise ValueError("cameras must be 'alternate' or 'both'")
         if self.image.output_format != "bgr":
             raise ValueError("the vision reads BGR images: image.output_format must be 'bgr'")
+        if not self.tilt_time_constant_s > 0:
+            raise ValueError("tilt_time_constant_s must be > 0")
 
 
 class CameraHardware:
@@ -86,6 +96,14 @@ class CameraHardware:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.renderer = CameraRenderer(self.params.image, field)
         self._next_top = True
+        self.inertial = InertialFilter(MOTION_TICK_MS / 1000.0, self.params.tilt_time_constant_s)
+
+    def track_body_tilt(self, frame: SensorFrame) -> None:
+        """Feed the inertial filter with this motion tick's IMU readings (every tick)."""
+        accelerometer, gyro = frame.accelerometer_mps2, frame.gyro_radps
+        self.inertial.update(None if accelerometer is None else
+                             (accelerometer.x, accelerometer.y, accelerometer.z),
+                             None if gyro is None else (gyro.x, gyro.y, gyro.z))
 
     def cameras_now(self) -> tuple[str, ...]:
         """The cameras of this cognition tick (advances the alternation)."""
@@ -103,9 +121,7 @@ class CameraHardware:
         scene = scene_from_snapshot(snapshot, head_pitch_rad=snapshot.head_pitch_rad,
                                     torso_height_mm=snapshot.torso_height_mm)
         joints = frame.joint_angles_rad
-        accelerometer = frame.accelerometer_mps2
-        roll_rad, pitch_rad = (0.0, 0.0) if accelerometer is None else \
-            body_tilt_from_accelerometer((accelerometer.x, accelerometer.y, accelerometer.z))
+        roll_rad, pitch_rad = self.inertial.angles or (0.0, 0.0)
         torso_height_mm = torso_height_from_legs([joints[i] for i in _LEFT_LEG],
                                                  [joints[i] for i in _RIGHT_LEG], roll_rad,
                                                  pitch_rad)

@@ -56,6 +56,8 @@ class SimHardware:
                 self._down if frame.fallen else self._upright, motion_sensor_data(frame))
         self._gc_packets.extend(frame.gc_packets)
         self._team_messages.extend(frame.team_messages)
+        if not self._oracle:
+            self.perception.track_body_tilt(frame)
         if not frame.cognition:
             return tick
         cognition = (GameControllerPackets(packets=tuple(self._gc_packets)),

@@ -3,8 +3,8 @@
 The vision cannot ask the simulator where its camera is: it builds the camera pose from
 what a Nao measures. The torso's height above the ground comes from the leg joint angles
 (forward kinematics of both legs, the lower sole standing on the ground, measured along
-the gravity direction), the torso's roll and pitch from the accelerometer (at rest it
-measures gravity, +9.81 m/s^2 up, in the torso frame), the camera from the head joints and
+the gravity direction), the torso's roll and pitch from the inertial filter (gyro and
+accelerometer, motion_engine.walking_engine.InertialFilter), the camera from the head joints and
 the camera mounting (hardware.camera.camera_model). The result is a CameraModel in the
 robot frame (ground under the torso, x forward, y left), whose ``horizon_line`` is the
 horizon of the field plane.
@@ -48,16 +48,6 @@ def camera_model_from_sensors(camera: CameraName, intrinsics: CameraIntrinsics,
                                body_roll_rad=body_roll_rad, body_pitch_rad=body_pitch_rad)
 
 
-def body_tilt_from_accelerometer(accelerometer_mps2: Sequence[float]) -> tuple[float, float]:
-    """(roll, pitch) of the torso from the gravity it measures at rest: with
-    R = Ry(pitch) Rx(roll), the reading is R^T (0, 0, g) =
-    g (-sin pitch, cos pitch sin roll, cos pitch cos roll)."""
-    ax, ay, az = (float(a) for a in accelerometer_mps2)
-    if math.hypot(ax, math.hypot(ay, az)) < 1e-6:
-        raise ValueError("the accelerometer reads no gravity (free fall?)")
-    return math.atan2(ay, az), math.atan2(-ax, math.hypot(ay, az))
-
-
 def torso_height_from_legs(left_leg_rad: Sequence[float], right_leg_rad: Sequence[float],
                            body_roll_rad: float = 0.0, body_pitch_rad: float = 0.0) -> float:
     """Height (mm) of the torso origin above the lower sole, along gravity: the legs'
@@ -71,17 +61,6 @@ def torso_height_from_legs(left_leg_rad: Sequence[float], right_leg_rad: Sequenc
         rotation, ankle = leg_forward(side, angles)
         lowest = min(lowest, float((tilt @ sole_position(rotation, ankle))[2]))
     return -lowest * MM_PER_M
-
-
-def camera_model_from_joints(camera: CameraName, intrinsics: CameraIntrinsics,
-                             head_yaw_rad: float, head_pitch_rad: float,
-                             left_leg_rad: Sequence[float], right_leg_rad: Sequence[float],
-                             accelerometer_mps2: Sequence[float] | np.ndarray) -> CameraModel:
-    """All of it from raw sensor readings: joints and accelerometer."""
-    roll, pitch = body_tilt_from_accelerometer(accelerometer_mps2)
-    height = torso_height_from_legs(left_leg_rad, right_leg_rad, roll, pitch)
-    return camera_model_from_sensors(camera, intrinsics, head_yaw_rad, head_pitch_rad, height,
-                                     roll, pitch)
 
 
 def ground_covariance_robot_mm2(camera: CameraModel, points_robot_mm: np.ndarray,

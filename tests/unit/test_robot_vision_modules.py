@@ -2,6 +2,7 @@
 
 import math
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -72,6 +73,33 @@ def test_camera_model_comes_from_the_robots_own_sensors():
     assert np.allclose(model.rotation_camera_to_field, truth.rotation_camera_to_field)
     offset = model.position_field_mm - truth.position_field_mm
     assert np.allclose(offset[:2], 0.0) and 0.5 < abs(offset[2]) < 15.0
+
+
+def _tilt_of(image) -> tuple[float, float]:
+    """(roll, pitch) of the torso in an image's camera model, against an upright robot's."""
+    model = image.camera_model
+    upright = CameraModel.for_nao(image.camera, model.intrinsics, torso_height_mm=320.0,
+                                  head_pitch_rad=HEAD_PITCH_RAD)
+    relative = model.rotation_camera_to_field @ upright.rotation_camera_to_field.T
+    return (math.atan2(relative[2, 1], relative[2, 2]), math.asin(-relative[2, 0]))
+
+
+def test_body_tilt_comes_from_the_inertial_filter_not_the_raw_accelerometer():
+    """A walking body's planar accelerations are no tilt; a steady gravity direction is."""
+    rng = np.random.default_rng(3)
+    hardware = CameraHardware(rng=np.random.default_rng(1))
+    for tick in range(300):  # 3 s of +-5 m/s^2 sway on an upright body
+        ax, ay = rng.uniform(-5.0, 5.0, 2)
+        hardware.track_body_tilt(msgspec.structs.replace(
+            _frame(tick=tick), accelerometer_mps2=Vec3(ax, ay, 9.81)))
+    roll, pitch = _tilt_of(hardware.capture(_frame()).images[0])
+    assert abs(roll) < 0.05 and abs(pitch) < 0.05  # a single raw reading says up to 0.47 rad
+    gravity = 9.81 * np.array([0.0, math.sin(0.1), math.cos(0.1)])  # rolled 0.1 rad, at rest
+    for tick in range(300):
+        hardware.track_body_tilt(msgspec.structs.replace(
+            _frame(tick=tick), accelerometer_mps2=Vec3(*gravity), gyro_radps=Vec3(0.0, 0.0, 0.0)))
+    roll, pitch = _tilt_of(hardware.capture(_frame()).images[0])
+    assert roll == pytest.approx(0.1, abs=0.01) and pitch == pytest.approx(0.0, abs=0.01)
 
 
 def test_bad_parameters_are_rejected():

@@ -6,11 +6,8 @@ import numpy as np
 import pytest
 
 from robot_agent.hardware.camera import CameraImageParameters, CameraRenderer, CameraScene
-from robot_agent.hardware.camera.camera_model import rotation_x, rotation_y
 from robot_agent.motion_engine.kinematics import legs_inverse
 from robot_agent.vision.camera_matrix import (
-    body_tilt_from_accelerometer,
-    camera_model_from_joints,
     camera_model_from_sensors,
     torso_height_from_legs,
 )
@@ -52,15 +49,6 @@ def test_sensor_model_projects_field_points_to_the_rendered_pixels(camera, yaw, 
     assert np.allclose(back[valid], _to_robot(scene, ground)[valid], atol=1e-3)
 
 
-@pytest.mark.parametrize("roll,pitch", [(0.0, 0.0), (0.1, -0.05), (-0.2, 0.3)])
-def test_tilt_from_gravity(roll, pitch):
-    rotation = rotation_y(pitch) @ rotation_x(roll)
-    reading = rotation.T @ np.array([0.0, 0.0, 9.81])
-    assert body_tilt_from_accelerometer(reading) == pytest.approx((roll, pitch), abs=1e-9)
-    with pytest.raises(ValueError):
-        body_tilt_from_accelerometer((0.0, 0.0, 0.0))
-
-
 def test_torso_height_from_leg_kinematics_matches_the_ik_target():
     height_m = 0.26
     feet = [(np.eye(3), np.array([0.01, side * 0.05, -height_m + 0.04519])) for side in (1, -1)]
@@ -68,18 +56,6 @@ def test_torso_height_from_leg_kinematics_matches_the_ik_target():
     assert torso_height_from_legs(left, right) == pytest.approx(height_m * 1000.0, abs=0.5)
     # Leaning forward lowers the torso's origin over the soles.
     assert torso_height_from_legs(left, right, 0.0, 0.2) < height_m * 1000.0 - 2.0
-
-
-def test_model_from_joints_uses_tilt_and_height():
-    feet = [(np.eye(3), np.array([0.0, side * 0.05, -0.22 + 0.04519])) for side in (1, -1)]
-    left, right = legs_inverse(feet[0], feet[1])[:2]
-    reading = rotation_x(0.05).T @ np.array([0.0, 0.0, 9.81])
-    model = camera_model_from_joints("top", RENDERER.intrinsics, 0.2, 0.1, left, right, reading)
-    expected = camera_model_from_sensors("top", RENDERER.intrinsics, 0.2, 0.1,
-                                         torso_height_from_legs(left, right, 0.05, 0.0), 0.05, 0.0)
-    assert np.allclose(model.camera_to_field, expected.camera_to_field)
-    horizon = model.horizon_line()
-    assert horizon is not None and abs(horizon.angle_rad()) > 0.01  # roll tilts the horizon
 
 
 def test_ground_covariance_grows_with_distance_mostly_in_range():

@@ -156,10 +156,16 @@ def test_imu_reads_gravity_and_the_planar_acceleration_of_the_body():
     run(world, 5)
     assert world.sensors(*KEY).accelerometer_mps2 == pytest.approx((0.0, 0.0, G))
     assert world.sensors(*KEY).gyro_radps == pytest.approx((0.0, 0.0, 0.0))
-    run(world, 1, walk(2.0))  # from 0 to 0.2 m/s forward in one tick
+    tau = world.params.sensors.acceleration_time_constant_s
+    run(world, 1, walk(2.0))  # from 0 to 0.2 m/s forward in one tick: low-passed
     ax, ay, az = world.sensors(*KEY).accelerometer_mps2
-    assert ax == pytest.approx(0.2 / TICK, rel=0.05) and ay == pytest.approx(0.0, abs=0.1) and az == G
-    run(world, 3, walk(2.0))  # constant speed: no acceleration
+    assert ax == pytest.approx(0.2 * -math.expm1(-TICK / tau) / TICK, rel=0.05)
+    assert ay == pytest.approx(0.0, abs=0.1) and az == G
+    speed_change = ax * TICK
+    for _ in range(60):  # at constant speed the reading fades; over time it adds up to 0.2 m/s
+        run(world, 1, walk(2.0))
+        speed_change += world.sensors(*KEY).accelerometer_mps2[0] * TICK
+    assert speed_change == pytest.approx(0.2, rel=0.02)
     assert world.sensors(*KEY).accelerometer_mps2 == pytest.approx((0.0, 0.0, G), abs=0.05)
     run(world, 5, walk(0.0, 0.0, 0.005))  # turning at 0.5 rad/s
     assert world.sensors(*KEY).gyro_radps == pytest.approx((0.0, 0.0, 0.5), abs=1e-3)
@@ -218,7 +224,7 @@ def test_fsr_weight_moves_between_the_feet_with_the_gait_clock():
 
 def test_fsr_centre_of_pressure_moves_forward_when_braking():
     world = kinematic(sensors=SensorParams(fsr=SensorNoise()))
-    run(world, 5, walk(2.0), lambda: world.sensors(*KEY))  # read every tick, as the server does
+    run(world, 30, walk(2.0), lambda: world.sensors(*KEY))  # read every tick, as the server does
     run(world, 1, walk())  # stop: decelerating, the ZMP moves to the toes
     readings = world.sensors(*KEY)
     front = readings.fsr_left_kg[0] + readings.fsr_left_kg[1] + readings.fsr_right_kg[0] + readings.fsr_right_kg[1]
@@ -237,11 +243,25 @@ def test_fsr_split_and_left_share():
     assert 0.5 < left_share(0.02, 0.2) < 1.0  # handing over
 
 
-def test_acceleration_is_the_velocity_change_since_the_last_reading():
+def test_acceleration_is_the_low_passed_velocity_change_since_the_last_reading():
     world = kinematic(sensors=SensorParams(accelerometer=SensorNoise()))
+    tau = world.params.sensors.acceleration_time_constant_s
     run(world, 5, walk(2.0))  # not read: 0 -> 0.2 m/s over 5 ticks
-    assert world.sensors(*KEY).accelerometer_mps2[0] == pytest.approx(0.2 / (5 * TICK), rel=0.05)
-    assert world.sensors(*KEY).accelerometer_mps2[0] == pytest.approx(0.2 / (5 * TICK), rel=0.05)  # same tick
+    expected = 0.2 * -math.expm1(-5 * TICK / tau) / (5 * TICK)
+    assert world.sensors(*KEY).accelerometer_mps2[0] == pytest.approx(expected, rel=0.05)
+    assert world.sensors(*KEY).accelerometer_mps2[0] == pytest.approx(expected, rel=0.05)  # same tick
+
+
+def test_a_velocity_that_jumps_every_tick_reads_as_little_acceleration():
+    """The odometry slip's per-tick velocity noise is no jerk of the torso."""
+    rng = np.random.default_rng(4)
+    model = KinematicSensorModel(SensorParams(accelerometer=SensorNoise()), rng, mass_kg=5.0)
+    readings = []
+    for tick in range(1, 500):
+        model.observe(tick * TICK, 0.2 + rng.normal(0.0, 0.02), rng.normal(0.0, 0.02), 0.0, 0.0, None)
+        readings.append(model.truth().accelerometer_mps2[:2])
+    raw_rms = math.sqrt(2.0) * 0.02 / TICK  # 2.8 m/s^2: what the raw tick difference would read
+    assert np.sqrt(np.mean(np.square(readings[50:]))) < 0.25 * raw_rms
 
 
 def test_model_alone():
