@@ -5,13 +5,16 @@ Forces in the field frame, dimensionless (1: the full attraction far from the ta
 
 - the target attracts, linearly up to ``attraction_saturation_mm`` away, constantly beyond;
 - each obstacle repels with the gradient of an elliptic Gaussian exp(-m^2 / 2) (m: the
-  Mahalanobis distance), scaled to push with ``obstacle_strength`` at one sigma across;
-  a robot's ellipse is sized by the radii and its covariance and stretched along the line
-  to the target, goal posts and the ball are circles. An obstacle ahead also pushes
-  sideways, away from the side of the line it stands on (the gradient turned by 90
-  degrees), so the robot walks around it rather than stopping in front of it;
-- robots with less free space between them than ``pass_gap_mm`` are first merged into one
-  circle enclosing them: between them the field would have a local minimum;
+  Mahalanobis distance). Its size (both radii and the clearance) is
+  ``obstacle_edge_sigmas`` sigmas across, where it pushes with ``obstacle_edge_push``; a
+  robot's ellipse is stretched along the line to the target and widened by the robot's
+  covariance (an uncertain robot pushes as hard, but from farther), goal posts and the
+  ball are circles. An obstacle ahead also pushes sideways, away from the side of the
+  line it stands on (its push turned by 90 degrees; exactly on the line: to the right),
+  so the robot walks around it rather than stopping in front of it;
+- robots with less free space between them than the own body and twice the clearance
+  are first merged into one circle enclosing them, so that the robot neither squeezes
+  between them nor stops in a local minimum there;
 - for field players the own penalty area pushes out at its border (the robot's edge);
 - every repulsion fades quadratically within ``target_fade_mm`` of the target, so the
   attraction wins there and a free target is reached.
@@ -44,7 +47,6 @@ class PathPlannerParameters(Struct, frozen=True, forbid_unknown_fields=True, kw_
     robot_radius_mm: float = 150.0  # the own body's and a standing robot's footprint
     fallen_robot_radius_mm: float = 300.0  # a robot lying on the ground
     clearance_mm: float = 100.0  # free space wanted between bodies (widens every repulsion)
-    pass_gap_mm: float = 400.0  # robots with less free space between them are merged
     ball_clearance_mm: float = 100.0  # between the own body and a ball to walk around
     attraction_saturation_mm: float = 400.0  # the attraction is constant beyond
     obstacle_edge_push: float = 1.5  # an obstacle's push at its size across, in attractions
@@ -185,8 +187,8 @@ class PathPlanner:
         if robots:
             rows = np.array([(*r.position_field_mm, p.fallen_robot_radius_mm if r.fallen else p.robot_radius_mm,
                               *r.covariance_field_mm2) for r in robots])
-            centres, radii, covariances = merge_close_obstacles(rows[:, :2], rows[:, 2], rows[:, 3:],
-                                                                p.pass_gap_mm)
+            centres, radii, covariances = merge_close_obstacles(
+                rows[:, :2], rows[:, 2], rows[:, 3:], 2 * (p.robot_radius_mm + p.clearance_mm))
             table = np.zeros((len(radii), 8))
             table[:, :2], table[:, _CXX:_KIND] = centres, covariances
             table[:, _SIZE] = p.robot_radius_mm + radii + p.clearance_mm

@@ -16,7 +16,7 @@ import pytest
 from match_runtime.field import FIELD
 from match_runtime.messages import Pose2D
 from robot_agent.behaviour.path_planner import PathPlanner, PathPlannerParameters, merge_close_obstacles
-from robot_agent.geometry import compose
+from robot_agent.geometry import compose, wrap_angle
 from robot_agent.representations import ZERO_POSE, TrackedRobot
 
 DT_S = 0.03
@@ -74,6 +74,28 @@ def test_a_robot_on_the_line_is_walked_around(offset_mm):
     passing = min((p for p in path), key=lambda p: abs(p.x_mm - obstacle[0]))
     if offset_mm:  # passed on the side away from the one the obstacle stands on
         assert np.sign(passing.y_mm) == -np.sign(offset_mm)
+
+
+@pytest.mark.parametrize("line_rad", [0.0, math.pi / 4, 2.0])
+def test_a_robots_repulsion_is_longer_along_the_line_to_the_target(line_rad):
+    def point(distance_mm: float, angle_rad: float) -> tuple[float, float]:
+        return distance_mm * math.cos(angle_rad), distance_mm * math.sin(angle_rad)
+
+    origin, obstacle = Pose2D(0.0, 0.0, 0.0), [robot(*point(900.0, line_rad))]
+    towards = PLANNER.plan(origin, Pose2D(*point(3000.0, line_rad), 0.0), obstacle).direction_field_rad
+    across = PLANNER.plan(origin, Pose2D(*point(3000.0, line_rad - math.pi / 2), 0.0),
+                          obstacle).direction_field_rad
+    assert abs(wrap_angle(towards - line_rad)) > 0.3  # 900 mm ahead on the line: turned aside
+    assert abs(wrap_angle(across - line_rad + math.pi / 2)) < 0.01  # 900 mm beside it: hardly felt
+
+
+def test_a_robot_in_the_way_is_stepped_aside_from_earlier_than_a_circle_would_be():
+    circular = PathPlanner(PathPlannerParameters(obstacle_stretch=1.0))
+    elliptic_path, _ = simulate(START, TARGET, [robot(-500.0, 0.0)])
+    circular_path, _ = simulate(START, TARGET, [robot(-500.0, 0.0)], planner=circular)
+    elliptic_aside = next(p.x_mm for p in elliptic_path if abs(p.y_mm) > 50.0)
+    circular_aside = next(p.x_mm for p in circular_path if abs(p.y_mm) > 50.0)
+    assert elliptic_aside < circular_aside - 300.0  # steps aside earlier
 
 
 def test_a_fallen_or_uncertain_robot_is_given_more_room():
