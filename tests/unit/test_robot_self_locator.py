@@ -27,6 +27,7 @@ from robot_agent.representations import (
     GoalPostPercept,
     GoalPostPercepts,
     HarnessRequests,
+    LineCrossingPercept,
     LineCrossingPercepts,
     MotionSensorData,
     Odometry,
@@ -165,6 +166,22 @@ def test_an_outlier_percept_is_gated():
     outlier = GoalPostPercept(position_robot_mm=(1500.0, 2500.0), covariance_robot_mm2=(400.0, 0.0, 400.0))
     pose = _step(locator, _Clock(), percepts={GoalPostPercepts: GoalPostPercepts(posts=(outlier,))})
     assert _errors(pose, truth)[0] < 5.0
+
+
+def test_a_crossing_seen_in_part_may_be_the_fuller_crossing():
+    """A far T whose stem is lost in the image comes as an L: it still corrects the pose."""
+    truth = Pose2D(0.0, 1000.0, math.pi / 2)  # facing the T of the halfway line at (0, 3000)
+    locator = _locator(Pose2D(250.0, 1000.0, math.pi / 2), start_std_mm=200.0, start_std_rad=0.05)
+    clock = _Clock()
+    seen = LineCrossingPercept(position_robot_mm=(2000.0, 0.0),
+                               covariance_robot_mm2=(900.0, 0.0, 900.0), kind="L")
+    for _ in range(6):
+        pose = _step(locator, clock, percepts={
+            LineCrossingPercepts: LineCrossingPercepts(crossings=(seen,))})
+    assert _errors(pose, truth)[0] < 60.0  # from 250 mm: the L was taken for the T
+    # ... but an X never stands for a T or an L.
+    assert {tuple(p) for p in locator.model.candidates["X"]} == \
+        {tuple(p) for p in locator.model.points["X"]}
 
 
 @pytest.mark.parametrize("truth", [Pose2D(2600.0, -1300.0, 0.4), Pose2D(-3200.0, 1800.0, -2.9),

@@ -26,6 +26,8 @@ from robot_agent.modules.perception.vision_percept_provider import (
     VisionPerceptParameters,
     VisionPerceptProvider,
     merge_percepts,
+    with_camera_uncertainty,
+    with_tilt_covariance,
 )
 from robot_agent.representations import BallPercept, BallPercepts
 from robot_agent.representations import CenterCirclePercept, CenterCirclePercepts
@@ -88,18 +90,42 @@ def test_body_tilt_comes_from_the_inertial_filter_not_the_raw_accelerometer():
     """A walking body's planar accelerations are no tilt; a steady gravity direction is."""
     rng = np.random.default_rng(3)
     hardware = CameraHardware(rng=np.random.default_rng(1))
-    for tick in range(300):  # 3 s of +-5 m/s^2 sway on an upright body
+    hardware.track_body_tilt(_frame(tick=0))  # standing upright
+    for tick in range(1, 300):  # 3 s of +-5 m/s^2 sway on an upright body
         ax, ay = rng.uniform(-5.0, 5.0, 2)
         hardware.track_body_tilt(msgspec.structs.replace(
             _frame(tick=tick), accelerometer_mps2=Vec3(ax, ay, 9.81)))
     roll, pitch = _tilt_of(hardware.capture(_frame()).images[0])
     assert abs(roll) < 0.05 and abs(pitch) < 0.05  # a single raw reading says up to 0.47 rad
     gravity = 9.81 * np.array([0.0, math.sin(0.1), math.cos(0.1)])  # rolled 0.1 rad, at rest
-    for tick in range(300):
+    for tick in range(300, 2000):  # the filter's time constant is 2 s
         hardware.track_body_tilt(msgspec.structs.replace(
             _frame(tick=tick), accelerometer_mps2=Vec3(*gravity), gyro_radps=Vec3(0.0, 0.0, 0.0)))
     roll, pitch = _tilt_of(hardware.capture(_frame()).images[0])
     assert roll == pytest.approx(0.1, abs=0.01) and pitch == pytest.approx(0.0, abs=0.01)
+
+
+def test_camera_tilt_adds_range_variance_growing_with_distance():
+    ahead = BallPercept(position_robot_mm=(3000.0, 0.0), covariance_robot_mm2=(100.0, 0.0, 100.0))
+    widened = with_tilt_covariance(ahead, 500.0, 0.01)
+    range_std = (3000.0 ** 2 + 500.0 ** 2) / 500.0 * 0.01  # 185 mm
+    assert widened.covariance_robot_mm2 == pytest.approx((100.0 + range_std ** 2, 0.0, 100.0))
+    near = with_tilt_covariance(BallPercept(position_robot_mm=(600.0, 0.0),
+                                            covariance_robot_mm2=(100.0, 0.0, 100.0)), 500.0, 0.01)
+    assert near.covariance_robot_mm2[0] - 100.0 < 0.02 * (widened.covariance_robot_mm2[0] - 100.0)
+    diagonal = with_tilt_covariance(BallPercept(position_robot_mm=(-2000.0, 2000.0),
+                                                covariance_robot_mm2=(0.0, 0.0, 0.0)), 500.0, 0.01)
+    xx, xy, yy = diagonal.covariance_robot_mm2
+    assert xx == pytest.approx(yy) and xy == pytest.approx(-xx)  # all along the line of sight
+    assert with_tilt_covariance(ahead, 500.0, 0.0) is ahead
+    percepts = VisionPercepts(balls=BallPercepts(balls=(ahead,)),
+                              circle=CenterCirclePercepts(circle=CenterCirclePercept(
+                                  position_robot_mm=(0.0, 3000.0),
+                                  covariance_robot_mm2=(100.0, 0.0, 100.0))))
+    both = with_camera_uncertainty(percepts, 500.0, 0.01)
+    assert both.balls.balls[0] == widened
+    assert both.circle.circle.covariance_robot_mm2 == pytest.approx((100.0, 0.0, 100.0 + range_std ** 2))
+    assert both.penalty_mark.mark is None
 
 
 def test_bad_parameters_are_rejected():
@@ -107,6 +133,10 @@ def test_bad_parameters_are_rejected():
         CameraHardwareParameters(cameras="left")
     with pytest.raises(ValueError):
         VisionPerceptParameters(classifier="magic")
+    with pytest.raises(ValueError):
+        VisionPerceptParameters(camera_tilt_std_rad=-0.1)
+    with pytest.raises(ValueError):
+        CameraHardwareParameters(tilt_time_constant_s=0.0)
 
 
 def _provider(debug=None):

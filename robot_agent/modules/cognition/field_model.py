@@ -1,7 +1,10 @@
 """FieldModel: the field's features as the self-locator matches them (field frame, mm).
 
 Point landmarks by kind (the crossings "L", "T", "X", goal posts, penalty marks, the centre
-circle's centre), the straight lines as point-to-line constraints (unit normal and offset,
+circle's centre) and the landmarks a percept of each kind may be (``candidates``): a
+crossing seen only in part looks like a simpler one (a far T whose stem is short in the
+image is reported as an L, an X cut by the image border as a T), so an L percept may be
+any crossing and a T a T or an X. The straight lines as point-to-line constraints (unit normal and offset,
 extent along the line) and the halfway line's direction. Built once from FieldDimensions;
 every robot knows it a priori.
 """
@@ -17,6 +20,7 @@ from match_runtime.field import FieldDimensions
 
 POINT_KINDS = ("L", "T", "X", "post", "penalty_mark", "circle")
 HALFWAY_LINE_DIRECTION_RAD = math.pi / 2  # along the field's y axis
+CROSSINGS_SEEN_IN_PART = {"L": ("T", "X"), "T": ("X",)}  # a percept kind: what else it may be
 
 
 @dataclass(frozen=True)
@@ -43,6 +47,9 @@ class FieldModel:
         points["circle"] = [(0.0, 0.0)]
         self.points = {kind: np.array(value, dtype=float).reshape(-1, 2)
                        for kind, value in points.items()}
+        self.candidates = dict(self.points)
+        for kind, also in CROSSINGS_SEEN_IN_PART.items():
+            self.candidates[kind] = np.concatenate([self.points[k] for k in (kind, *also)])
         # Goals as (left, right) seen from the field centre, +x goal first.
         self.goals = np.array([field.goal_post_centres(1), field.goal_post_centres(-1)], dtype=float)
         self.lines = _lines(field.line_segments())

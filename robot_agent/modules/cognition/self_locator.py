@@ -546,7 +546,7 @@ class SelfLocator(Module):
         x, P = h.x, h.P
         matches = []
         for kind, z, R in percepts.points:
-            d2, landmark, spread = self._nearest_point(x, P, z, R, self.model.points[kind])
+            d2, landmark, spread = self._nearest_point(x, P, z, R, self.model.candidates[kind])
             if d2 <= gate:
                 matches.append((d2, landmark, z, R))
                 explained += 1
