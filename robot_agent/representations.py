@@ -16,7 +16,7 @@ from typing import Literal
 
 from msgspec import Struct
 
-from match_runtime.messages import KickRequest, Pose2D, TeamMessageDelivery
+from match_runtime.messages import BehaviourLog, KickRequest, Pose2D, TeamMessageDelivery
 
 Vec2 = tuple[float, float]
 Cov2 = tuple[float, float, float]  # xx, xy, yy of a 2D covariance (mm^2)
@@ -30,7 +30,7 @@ LineCrossingKind = Literal["L", "T", "X"]
 MotionKind = Literal["stand", "walk_speed", "walk_to", "kick"]
 
 # Team-internal role codes carried in team messages (0: none).
-ROLE_CODES = {"keeper": 1, "striker": 2, "supporter": 3}
+ROLE_CODES = {"keeper": 1, "striker": 2, "supporter": 3, "defender": 4}
 
 
 class Representation(Struct, frozen=True, kw_only=True):
@@ -372,6 +372,9 @@ class BehaviourStatus(Representation):
     """What the behaviour decided this frame, for the beliefs and the team message."""
 
     role: str | None = None  # None: no role (not playing)
+    soccer_symbol: int = 0  # teamcomm SoccerSymbol, 0 none
+    kick_target_field_mm: Vec2 | None = None  # where a kick now is meant to go
+    log: BehaviourLog | None = None  # activation paths and symbols (the behaviour log)
 
 
 class HarnessRequests(Representation):
@@ -379,3 +382,50 @@ class HarnessRequests(Representation):
     frame (the world relays it in the SensorFrame); never set in a real match."""
 
     mirror_belief: bool = False  # mirror the pose belief through the field's centre
+
+
+RoleName = Literal["goalie", "striker", "supporter", "defender"]
+
+
+class RoleAssignment(Representation):
+    """This robot's role from the team's shared picture (RoleProvider).
+
+    ``target_field_mm``: the formation slot of a supporter or defender (field frame; in
+    Initial, Ready and Set the kick-off formation in the own half), None for the striker,
+    the goalie and without a role. ``times_ms``: the estimated time of every candidate
+    (this robot and its teammates, the goalie included) to reach the ball and take the
+    kick pose, as this robot computes them, by player number."""
+
+    role: RoleName | None = None  # None: penalized, no role
+    target_field_mm: Vec2 | None = None
+    striker_player: int = 0  # the striker as this robot sees it, 0 none
+    times_ms: tuple[tuple[int, int], ...] = ()  # (player, ms)
+
+    @property
+    def role_code(self) -> int:
+        """The team message's code (ROLE_CODES calls the goalie "keeper"), 0 none."""
+        if self.role is None:
+            return 0
+        return ROLE_CODES["keeper" if self.role == "goalie" else self.role]
+
+
+class TacticSymbols(Representation):
+    """Statements about the game computed for the behaviour's options (field frame, mm, rad).
+
+    Ball symbols are False / 0 / -1 while the team knows no ball. The shot opening is the
+    widest free angle of the opponent goal mouth seen from the ball, between the posts'
+    inner edges, with the robots of the team robot map (widened by their uncertainty)
+    taken out."""
+
+    ball_known: bool = False
+    ball_field_mm: Vec2 = (0.0, 0.0)
+    ball_distance_mm: float = -1.0  # from this robot, -1 unknown
+    nearest_to_ball: bool = False  # this robot has the smallest estimated time to the ball
+    ball_in_own_half: bool = False
+    ball_in_own_penalty_area: bool = False
+    shot_on_goal_possible: bool = False
+    shot_target_field_mm: Vec2 = (0.0, 0.0)  # on the opponent goal line, centre of the opening
+    shot_opening_rad: float = 0.0  # the free opening's angle seen from the ball
+    pass_to: int = 0  # player number of an open teammate ahead of the ball, 0 none
+    pass_target_field_mm: Vec2 = (0.0, 0.0)
+    opponents_near_ball: int = 0  # opponent robots within the radius of the ball
