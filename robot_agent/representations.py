@@ -16,7 +16,7 @@ from typing import Literal
 
 from msgspec import Struct
 
-from match_runtime.messages import BehaviourLog, KickRequest, Pose2D, TeamMessageDelivery
+from match_runtime.messages import KickRequest, Pose2D, TeamMessageDelivery
 
 Vec2 = tuple[float, float]
 Cov2 = tuple[float, float, float]  # xx, xy, yy of a 2D covariance (mm^2)
@@ -372,9 +372,6 @@ class BehaviourStatus(Representation):
     """What the behaviour decided this frame, for the beliefs and the team message."""
 
     role: str | None = None  # None: no role (not playing)
-    soccer_symbol: int = 0  # teamcomm SoccerSymbol, 0 none
-    kick_target_field_mm: Vec2 | None = None  # where a kick now is meant to go
-    log: BehaviourLog | None = None  # activation paths and symbols (the behaviour log)
 
 
 class HarnessRequests(Representation):
