@@ -115,6 +115,20 @@ class RoleParameters(Struct, frozen=True, forbid_unknown_fields=True, kw_only=Tr
                              "walking to the kick pose from behind makes no detour")
 
 
+def attack_sign(team: int, game: GameState) -> int:
+    """+1 when the team attacks the goal at +x now (the sides switch at half-time)."""
+    return attack_direction(team) * (1 if game.first_half else -1)
+
+
+def known_ball(team_ball: TeamBallModel, ball: BallModel, max_age_ms: int) -> Vec2 | None:
+    """The team ball, else the own ball, while fresh enough (field frame); None unknown."""
+    if 0 <= team_ball.age_ms <= max_age_ms:
+        return team_ball.position_field_mm
+    if ball.known and ball.age_ms <= max_age_ms:
+        return ball.position_field_mm
+    return None
+
+
 class Candidate(NamedTuple):
     """A robot that may play: its pose as known here, its time to the ball and its claim."""
 
@@ -133,7 +147,7 @@ def kick_pose(ball_field: Vec2, goal_field: Vec2, distance_mm: float) -> Pose2D:
                   ball_field[1] - distance_mm * math.sin(heading), heading)
 
 
-def _segment_distance(px: float, py: float, a: Vec2, b: Vec2) -> float:
+def segment_distance(px: float, py: float, a: Vec2, b: Vec2) -> float:
     """Distance of the point from the segment a-b (mm)."""
     dx, dy = b[0] - a[0], b[1] - a[1]
     length2 = dx * dx + dy * dy
@@ -153,7 +167,7 @@ def time_to_ball_ms(pose: Pose2D, quality: float, fallen: bool, ball_field: Vec2
     turn = (far * (abs(wrap_angle(bearing - pose.theta_rad))
                    + abs(wrap_angle(target.theta_rad - bearing)))
             + (1.0 - far) * abs(wrap_angle(target.theta_rad - pose.theta_rad)))
-    through = _segment_distance(ball_field[0], ball_field[1], (pose.x_mm, pose.y_mm),
+    through = segment_distance(ball_field[0], ball_field[1], (pose.x_mm, pose.y_mm),
                                 (target.x_mm, target.y_mm))
     detour_mm = max(0.0, 1.0 - through / p.ball_clearance_mm) * p.ball_detour_mm
     return (1000.0 * (distance + detour_mm) / p.walk_speed_mmps
@@ -225,10 +239,11 @@ class RoleProvider(Module):
         game = inputs[GameState]
         now = inputs[FrameInfo].time_ms
         me = self.context.player
-        attack = attack_direction(self.context.team) * (1 if game.first_half else -1)
+        attack = attack_sign(self.context.team, game)
         goal = (attack * self.context.field.half_length_mm, 0.0)
         kickoff = game.state in _KICKOFF_STATES
-        ball = (0.0, 0.0) if kickoff else self._ball(inputs[TeamBallModel], inputs[BallModel])
+        ball = (0.0, 0.0) if kickoff else known_ball(inputs[TeamBallModel], inputs[BallModel],
+                                                     p.team_ball_max_age_ms)
         candidates = self._candidates(inputs, now, ball or (0.0, 0.0), goal)
         times = tuple((c.player, round(c.time_ms)) for c in candidates)
         goalie = GOALIE if self.team_size >= 2 else 0
@@ -246,15 +261,6 @@ class RoleProvider(Module):
         role, target = slots[self._assign(others, slots)[me]]
         return RoleAssignment(role=role, target_field_mm=target, striker_player=striker,
                               times_ms=times)
-
-    def _ball(self, team_ball: TeamBallModel, ball: BallModel) -> Vec2 | None:
-        """The team ball, else the own ball, while fresh enough; None unknown."""
-        limit = self.params.team_ball_max_age_ms
-        if 0 <= team_ball.age_ms <= limit:
-            return team_ball.position_field_mm
-        if ball.known and ball.age_ms <= limit:
-            return ball.position_field_mm
-        return None
 
     def _candidates(self, inputs: Inputs, now: int, ball: Vec2, goal: Vec2) -> list[Candidate]:
         """This robot (unless penalized) and the teammates heard from, by player number."""
