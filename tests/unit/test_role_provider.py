@@ -5,6 +5,7 @@ message loss."""
 from __future__ import annotations
 
 import math
+from itertools import permutations
 
 import numpy as np
 import pytest
@@ -143,7 +144,6 @@ def test_the_same_picture_gives_the_same_assignment_and_the_cheapest_slots():
     taken = {player: views[player].target_field_mm for player in (2, 3, 5)}
     assert sorted(taken.values()) == sorted(point for _, point in slots)
     # Total distance minimal over all assignments of the three robots to the three slots.
-    from itertools import permutations
     def total(assignment):
         return sum(math.hypot(poses[q].x_mm - x, poses[q].y_mm - y)
                    for q, (x, y) in zip((2, 3, 5), assignment))
