@@ -109,6 +109,25 @@ class MotionOutput(Struct, array_like=True, frozen=True):
     joint_stiffness: list[float] | None = None  # JOINT_NAMES order, 0..1 (None: all 1); dynamic Nao
 
 
+class BehaviourOption(Struct, frozen=True):
+    """One option of a behaviour activation path: its state, times and parameters."""
+
+    name: str
+    state: str
+    option_ms: int  # since the option became active
+    state_ms: int  # since it entered its state
+    params: dict[str, Any] = {}
+
+
+class BehaviourLog(Struct, frozen=True):
+    """The behaviour of one cognition frame: the activation paths (the body's from its root,
+    then the head's) and the input and output symbols the options acted on."""
+
+    options: list[BehaviourOption]
+    inputs: dict[str, Any] = {}
+    outputs: dict[str, Any] = {}
+
+
 class RobotBeliefs(Struct, frozen=True):
     """What the robot believes; published on cognition ticks for tests and dashboards."""
 
@@ -124,6 +143,8 @@ class RobotBeliefs(Struct, frozen=True):
     team_ball_field_mm: tuple[float, float] | None = None
     team_ball_age_ms: int = -1
     robots: list[tuple[float, float, int]] = []  # tracked robots: x mm, y mm, team (0 unknown)
+    soccer_symbol: int = 0  # teamcomm SoccerSymbol, 0 none
+    behaviour: BehaviourLog | None = None  # the behaviour log of this frame
 
 
 class WindowTiming(Struct, array_like=True, frozen=True):

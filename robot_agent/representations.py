@@ -16,7 +16,7 @@ from typing import Literal
 
 from msgspec import Struct
 
-from match_runtime.messages import KickRequest, Pose2D, TeamMessageDelivery
+from match_runtime.messages import BehaviourLog, KickRequest, Pose2D, TeamMessageDelivery
 
 Vec2 = tuple[float, float]
 Cov2 = tuple[float, float, float]  # xx, xy, yy of a 2D covariance (mm^2)
@@ -30,7 +30,7 @@ LineCrossingKind = Literal["L", "T", "X"]
 MotionKind = Literal["stand", "walk_speed", "walk_to", "kick"]
 
 # Team-internal role codes carried in team messages (0: none).
-ROLE_CODES = {"keeper": 1, "striker": 2, "supporter": 3, "defender": 4}
+ROLE_CODES = {"goalie": 1, "striker": 2, "supporter": 3, "defender": 4}
 
 
 class Representation(Struct, frozen=True, kw_only=True):
@@ -372,6 +372,9 @@ class BehaviourStatus(Representation):
     """What the behaviour decided this frame, for the beliefs and the team message."""
 
     role: str | None = None  # None: no role (not playing)
+    soccer_symbol: int = 0  # teamcomm SoccerSymbol, 0 none
+    kick_target_field_mm: Vec2 | None = None  # where a kick now is meant to go
+    log: BehaviourLog | None = None  # activation paths and symbols (the behaviour log)
 
 
 class HarnessRequests(Representation):
@@ -397,13 +400,6 @@ class RoleAssignment(Representation):
     target_field_mm: Vec2 | None = None
     striker_player: int = 0  # the striker as this robot sees it, 0 none
     times_ms: tuple[tuple[int, int], ...] = ()  # (player, ms)
-
-    @property
-    def role_code(self) -> int:
-        """The team message's code (ROLE_CODES calls the goalie "keeper"), 0 none."""
-        if self.role is None:
-            return 0
-        return ROLE_CODES["keeper" if self.role == "goalie" else self.role]
 
 
 class TacticSymbols(Representation):

@@ -66,7 +66,9 @@ from robot_agent.modules.cognition.game_state_provider import GameStateProvider
 from robot_agent.modules.cognition.gc_return_provider import GcReturnProvider
 from robot_agent.modules.cognition.robot_beliefs_provider import RobotBeliefsProvider
 from robot_agent.modules.cognition.robot_map_provider import RobotMapProvider
+from robot_agent.modules.cognition.role_provider import RoleProvider
 from robot_agent.modules.cognition.self_locator import SelfLocator
+from robot_agent.modules.cognition.tactic_symbols_provider import TacticSymbolsProvider
 from robot_agent.modules.cognition.team_ball_model_provider import TeamBallModelProvider
 from robot_agent.modules.cognition.team_message_provider import TeamMessageProvider
 from robot_agent.modules.cognition.team_robot_map_provider import TeamRobotMapProvider
@@ -91,7 +93,8 @@ DYNAMIC_MOTION_MODULES: tuple[type[Module], ...] = (
 COGNITION_MODULES: tuple[type[Module], ...] = (
     GameStateProvider, TeammateDataProvider, TeammatesBallProvider, SelfLocator,
     BallModelProvider, RobotMapProvider, TeamBallModelProvider, TeamRobotMapProvider,
-    BehaviourControl, RobotBeliefsProvider, TeamMessageProvider, GcReturnProvider)
+    RoleProvider, TacticSymbolsProvider, BehaviourControl, RobotBeliefsProvider,
+    TeamMessageProvider, GcReturnProvider)
 # The hardware layer's parameter block per perception mode (the rest are module blocks).
 HARDWARE_BLOCKS = {"oracle": "PerceptOracle", "vision": "CameraHardware"}
 

@@ -14,10 +14,16 @@ Forces in the field frame, dimensionless (1: the full attraction far from the ta
   so the robot walks around it rather than stopping in front of it;
 - robots with less free space between them than the own body and twice the clearance
   are first merged into one circle enclosing them, so that the robot neither squeezes
-  between them nor stops in a local minimum there;
-- for field players the own penalty area pushes out at its border (the robot's edge);
+  between them nor stops in a local minimum there; robots already that close to the own
+  body are left out of the merging (a robot standing in a row of teammates would be inside
+  their merged circle and pushed about by it);
+- for field players the own penalty area pushes out at its border (the robot's edge), and
+  along the border towards the target while the way there leads into the area;
 - every repulsion fades quadratically within ``target_fade_mm`` of the target, so the
-  attraction wins there and a free target is reached.
+  attraction wins there and a free target is reached;
+- the field lines push inward once the robot's edge comes within ``field_border_margin_mm``
+  of them (not faded: a robot outside is penalized for leaving the field); a robot map
+  entry's position uncertainty counts up to ``max_obstacle_std_mm``.
 
 The field is evaluated once, at the after-preview pose (where the robot will be when the
 walk executes the request, about 1 s late), and the speed is in that pose's robot frame:
@@ -56,6 +62,9 @@ class PathPlannerParameters(Struct, frozen=True, forbid_unknown_fields=True, kw_
     penalty_area_push: float = 1.5  # at and inside the own penalty area's border
     penalty_area_sigma_mm: float = 100.0  # decay of that push outside the border
     target_fade_mm: float = 400.0  # repulsions fade within this distance of the target
+    field_border_push: float = 1.5  # at the field lines, growing linearly over the margin
+    field_border_margin_mm: float = 300.0  # from the robot's edge to the lines
+    max_obstacle_std_mm: float = 300.0  # a robot map entry's position std counts up to this
     heading_near_mm: float = 300.0  # closer: turn to the target heading
     heading_far_mm: float = 1000.0  # farther: face the direction of motion (blend between)
     turn_gain_per_s: float = 2.0  # rad/s per rad of heading error
@@ -159,14 +168,16 @@ class PathPlanner:
         else:
             ux, uy = math.cos(target_field.theta_rad), math.sin(target_field.theta_rad)
 
-        obstacles = self._obstacles(robots, ball_field_mm)
+        obstacles = self._obstacles(robots, ball_field_mm, (at.x_mm, at.y_mm))
         rep_x, rep_y = self._repulsion(at.x_mm, at.y_mm, ux, uy, obstacles)
         if own_penalty_area_side:
-            pen_x, pen_y = self._penalty_area_push(at.x_mm, at.y_mm, own_penalty_area_side)
+            pen_x, pen_y = self._penalty_area_push(at.x_mm, at.y_mm, own_penalty_area_side, ux, uy)
             rep_x, rep_y = rep_x + pen_x, rep_y + pen_y
+        border_x, border_y = self._field_border_push(at.x_mm, at.y_mm)
         attraction = min(distance / p.attraction_saturation_mm, 1.0)
         fade = min(distance / p.target_fade_mm, 1.0) ** 2
-        fx, fy = attraction * ux + fade * rep_x, attraction * uy + fade * rep_y
+        fx = attraction * ux + fade * rep_x + border_x  # the border does not fade: targets
+        fy = attraction * uy + fade * rep_y + border_y  # lie on the field
         direction = math.atan2(fy, fx) if fx or fy else at.theta_rad
 
         look_at, look_kind = self._look_at(at.x_mm, at.y_mm, ux, uy, distance, obstacles)
@@ -178,7 +189,8 @@ class PathPlanner:
                             min(math.hypot(fx, fy), 1.0), distance)
         return PathRequest(speed_robot=speed, at_target=False, **look)
 
-    def _obstacles(self, robots: Sequence[TrackedRobot], ball_field_mm: Vec2 | None) -> np.ndarray:
+    def _obstacles(self, robots: Sequence[TrackedRobot], ball_field_mm: Vec2 | None,
+                   own_mm: tuple[float, float]) -> np.ndarray:
         """The obstacle table (see _X ...): the merged robots, the goal posts, the ball."""
         p = self.params
         blocks = [self._posts]
@@ -187,8 +199,18 @@ class PathPlanner:
         if robots:
             rows = np.array([(*r.position_field_mm, p.fallen_robot_radius_mm if r.fallen else p.robot_radius_mm,
                               *r.covariance_field_mm2) for r in robots])
+            # an entry more uncertain than that says little about where the robot is, and
+            # its widened ellipse would push from metres away
+            variance = np.maximum((rows[:, 3] + rows[:, 5]) / 2, 1e-9)
+            rows[:, 3:] *= np.minimum(1.0, p.max_obstacle_std_mm ** 2 / variance)[:, None]
+            gap = 2 * (p.robot_radius_mm + p.clearance_mm)
+            near = (np.hypot(rows[:, 0] - own_mm[0], rows[:, 1] - own_mm[1])
+                    - rows[:, 2] - p.robot_radius_mm) < gap
             centres, radii, covariances = merge_close_obstacles(
-                rows[:, :2], rows[:, 2], rows[:, 3:], 2 * (p.robot_radius_mm + p.clearance_mm))
+                rows[~near, :2], rows[~near, 2], rows[~near, 3:], gap)
+            centres = np.concatenate([centres, rows[near, :2]])
+            radii = np.concatenate([radii, rows[near, 2]])
+            covariances = np.concatenate([covariances, rows[near, 3:]])
             table = np.zeros((len(radii), 8))
             table[:, :2], table[:, _CXX:_KIND] = centres, covariances
             table[:, _SIZE] = p.robot_radius_mm + radii + p.clearance_mm
@@ -220,8 +242,11 @@ class PathPlanner:
         gx, gy = scale * ix, scale * iy
         return float(gx.sum() - gy @ turn), float(gy.sum() + gx @ turn)
 
-    def _penalty_area_push(self, x_mm: float, y_mm: float, side: int) -> tuple[float, float]:
-        """Outward push of the own penalty area, its border moved out by the robot radius."""
+    def _penalty_area_push(self, x_mm: float, y_mm: float, side: int, ux: float, uy: float
+                           ) -> tuple[float, float]:
+        """Outward push of the own penalty area, its border moved out by the robot radius;
+        outside it, while the way to the target (ux, uy) leads into the area, also along the
+        border towards the target (as the circulation around robots: no standstill at it)."""
         p = self.params
         x0, x1 = sorted((side * self._penalty_x_mm[0], side * self._penalty_x_mm[1]))
         half_width = self._penalty_half_width_mm
@@ -231,11 +256,31 @@ class PathPlanner:
         if gap > 0.0:
             clear = max(gap - p.robot_radius_mm, 0.0)
             push = p.penalty_area_push * math.exp(-0.5 * (clear / p.penalty_area_sigma_mm) ** 2)
-            return out_x / gap * push, out_y / gap * push
+            nx, ny = out_x / gap, out_y / gap
+            into = max(-(nx * ux + ny * uy), 0.0)
+            # beside the area: round it on the field's side (behind it is the goal line);
+            # before it: on the target's side
+            towards = side * ny if abs(ny) > abs(nx) else -ny * ux + nx * uy
+            tx, ty = (-ny, nx) if towards >= 0.0 else (ny, -nx)
+            slide = p.circulation_gain * into * push
+            return nx * push + tx * slide, ny * push + ty * slide
         exits = ((x_mm - x0, (-1.0, 0.0)), (x1 - x_mm, (1.0, 0.0)),
                  (y_mm + half_width, (0.0, -1.0)), (half_width - y_mm, (0.0, 1.0)))
         nx, ny = min(exits)[1]  # inside: out over the nearest side
         return nx * p.penalty_area_push, ny * p.penalty_area_push
+
+    def _field_border_push(self, x_mm: float, y_mm: float) -> tuple[float, float]:
+        """Inward push where the robot's edge comes within ``field_border_margin_mm`` of the
+        field lines' outer edge (a robot beyond them is penalized for leaving the field)."""
+        p, field = self.params, self.field
+        push = [0.0, 0.0]
+        for axis, (value, half) in enumerate(((x_mm, field.half_length_mm),
+                                               (y_mm, field.half_width_mm))):
+            inside = half - abs(value) - p.robot_radius_mm  # the robot's edge to the line
+            if inside < p.field_border_margin_mm:
+                depth = (p.field_border_margin_mm - inside) / p.field_border_margin_mm
+                push[axis] = -math.copysign(p.field_border_push * min(depth, 1.0), value)
+        return push[0], push[1]
 
     @staticmethod
     def _look_at(x_mm: float, y_mm: float, ux: float, uy: float, distance: float,

@@ -206,7 +206,7 @@ def test_a_short_bench_runs_every_kind_of_trial(tmp_path):
         if trial["recovery_s"] is not None:
             assert 0.0 <= trial["recovery_s"] <= 10.0
     cooperative = [t for t in trials if t["kind"].startswith("cooperative")]
-    assert {t["robot"][0] for t in cooperative} == {"1", "2"}  # one per team in the round
+    assert sorted(t["kind"] for t in cooperative) == ["cooperative", "cooperative_no_messages"]
     assert all(t["helper"] != t["robot"] and t["helper"][0] == t["robot"][0] for t in cooperative)
     sim_s = result["matches"][0]["sim_seconds"]
     assert result["timing_windows"] >= 6 * (sim_s - 2)  # every robot, every sim second

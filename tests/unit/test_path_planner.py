@@ -118,6 +118,30 @@ def test_two_robots_too_close_to_pass_between_are_merged_and_walked_around():
     assert crossing and all(abs(p.y_mm) > 200.0 + 2 * RADIUS for p in crossing)
 
 
+def test_a_field_player_walks_around_its_own_penalty_area_to_a_target_beyond():
+    """From the touchline beside the own penalty area to a target past it: along the border."""
+    start = Pose2D(-3400.0, -2450.0, math.pi / 2)
+    target = Pose2D(-3400.0, 2450.0, -math.pi / 2)
+    path, reached = simulate(start, target, steps=1500, own_penalty_area_side=-1)
+    assert reached is not None
+    front_x = -FIELD.half_length_mm + FIELD.penalty_area_depth_mm
+    inside = [p for p in path if p.x_mm < front_x - RADIUS / 2 and abs(p.y_mm) < FIELD.penalty_area_width_mm / 2 - RADIUS / 2]
+    assert not inside
+
+
+def test_a_robot_in_a_row_of_teammates_walks_out_of_it():
+    """On the touchline before Ready, 550 mm apart: its neighbours are not merged around it."""
+    row = [robot(x, -3000.0) for x in (-3950.0, -2850.0, -2300.0, -1750.0)]
+    start = Pose2D(-3400.0, -3000.0, math.pi / 2)
+    target = Pose2D(-2500.0, -1100.0, 0.0)
+    first = PLANNER.plan(start, target, row)
+    assert first.speed_robot.x_mmps > 0.5 * PARAMS.max_forward_mmps  # not held back
+    path, reached = simulate(start, target, row)
+    assert reached is not None and reached < 400
+    for other in row:
+        assert min_distance(path, other.position_field_mm) > 2 * RADIUS
+
+
 def test_robots_far_enough_apart_are_passed_between():
     pair = [(-500.0, 650.0), (-500.0, -650.0)]  # 1000 mm free: a robot passes
     path, reached = simulate(START, TARGET, [robot(*c) for c in pair])

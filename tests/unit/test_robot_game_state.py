@@ -9,7 +9,7 @@ import pytest
 
 from game_controller import wire
 from match_runtime.config import MatchConfig
-from match_runtime.messages import Pose2D, RobotBeliefs, TeamMessageDelivery
+from match_runtime.messages import Pose2D, TeamMessageDelivery
 from robot_agent.framework import Inputs, Module, ModuleContext
 from robot_agent.modules.cognition.game_state_provider import GameStateProvider
 from robot_agent.modules.cognition.gc_return_provider import GcReturnProvider
@@ -17,6 +17,7 @@ from robot_agent.modules.cognition.team_message_provider import TeamMessageProvi
 from robot_agent.modules.cognition.teammate_data_provider import TeammateDataProvider
 from robot_agent.representations import (
     BallModel,
+    BehaviourStatus,
     FallDownState,
     FrameInfo,
     GameControllerPackets,
@@ -107,11 +108,15 @@ def test_teammate_data_decodes_counts_bad_and_keeps_the_latest():
     assert later.teammates == () and later.dropped_messages == 2  # forgotten after silence
 
 
-def _sender_board(time_ms: int, ball: BallModel, state: str = "playing", budget: int = 1000) -> dict:
+def _sender_board(time_ms: int, ball: BallModel, state: str = "playing", budget: int = 1200,
+                  secs_remaining: int = 600, symbol=team_message.SoccerSymbol.POSITIONING,
+                  role: str = "striker") -> dict:
     return {RobotPose: RobotPose(pose_field=Pose2D(-1000.0, 0.0, 0.0), quality=0.9), BallModel: ball,
-            RobotMap: RobotMap(), GameState: GameState(state=state, message_budget=budget), FallDownState: FallDownState(),
-            FrameInfo: FrameInfo(time_ms=time_ms),
-            RobotBeliefs: RobotBeliefs(Pose2D(0, 0, 0), 0.9, None, -1, "striker", state)}
+            RobotMap: RobotMap(), FallDownState: FallDownState(), FrameInfo: FrameInfo(time_ms=time_ms),
+            GameState: GameState(state=state, message_budget=budget, packets_received=1,
+                                 secs_remaining=secs_remaining),
+            BehaviourStatus: BehaviourStatus(role=role, soccer_symbol=int(symbol),
+                                             kick_target_field_mm=(4500.0, 0.0))}
 
 
 def _ball_at(x: float, age_ms: int = 0) -> BallModel:
@@ -128,7 +133,9 @@ def test_team_messages_stay_within_the_robots_share_of_the_budget():
             sent.append(now)
             decoded = team_message.decode(out.payload)
             assert decoded.team == 42 and decoded.player == 3 and decoded.role == 2
-    share_per_minute = 60.0 * 0.95 / 5  # 0.95 message/s for a team of 5
+            assert decoded.soccer_symbol == team_message.SoccerSymbol.POSITIONING
+            assert decoded.kick_target_mm == (4500.0, 0.0)
+    share_per_minute = 60.0 * 0.85 / 5  # 0.85 message/s for a team of 5
     assert share_per_minute <= len(sent) <= share_per_minute + 2  # + the bucket capacity
     assert min(b - a for a, b in zip(sent, sent[1:])) >= 1000  # min_interval_ms
 
@@ -138,12 +145,40 @@ def test_team_messages_heartbeat_and_events():
     quiet = [now for now in range(0, 60_000, 30)
              if _run(module, _sender_board(now, _ball_at(0.0))).payload is not None]
     gaps = [b - a for a, b in zip(quiet, quiet[1:])]
-    heartbeat_ms = 1.5 * 5 / 0.95 * 1000  # 1.5 x this robot's share interval
+    heartbeat_ms = 1.5 * 5 / 0.85 * 1000  # 1.5 x this robot's share interval
     assert gaps and all(heartbeat_ms <= gap < heartbeat_ms + 30 for gap in gaps)
     module = TeamMessageProvider.create(CONTEXT)
     _run(module, _sender_board(0, _ball_at(0.0)))
     assert _run(module, _sender_board(3000, _ball_at(100.0))).payload is None  # small change
     assert _run(module, _sender_board(3030, _ball_at(1000.0))).payload is not None  # big change
+
+
+def test_a_role_change_and_starting_to_play_the_ball_are_worth_a_message():
+    module = TeamMessageProvider.create(CONTEXT)  # a share of 0.17 message/s, 2 in the bucket
+    _run(module, _sender_board(0, _ball_at(0.0)))
+    assert _run(module, _sender_board(1500, _ball_at(0.0))).payload is None  # nothing new
+    assert _run(module, _sender_board(1530, _ball_at(0.0), role="supporter")).payload is not None
+    going = team_message.SoccerSymbol.GOING_TO_BALL
+    assert _run(module, _sender_board(7500, _ball_at(0.0), role="supporter")).payload is None
+    assert _run(module, _sender_board(7530, _ball_at(0.0), role="supporter", symbol=going)).payload
+    kicking = team_message.SoccerSymbol.KICKING  # still playing the ball: nothing new
+    assert _run(module, _sender_board(14000, _ball_at(0.0), role="supporter", symbol=kicking)).payload is None
+
+
+def test_the_rate_follows_the_budget_left_over_the_game_time_left():
+    module = TeamMessageProvider.create(CONTEXT)
+    plenty = GameState(state="playing", message_budget=1100, secs_remaining=500, packets_received=1)
+    assert module.rate_for(plenty) == pytest.approx(0.85 / 5 / 1000)  # the nominal share
+    # second half, 100 messages for 300 s: 0.9 * 100 / 300 = 0.3 per s for the team
+    short = GameState(state="playing", message_budget=100, secs_remaining=300, first_half=False,
+                      packets_received=1)
+    assert module.rate_for(short) == pytest.approx(0.3 / 5 / 1000)
+    sent = sum(1 for now in range(0, 300_000, 30)
+               if _run(module, _sender_board(now, _ball_at(1000.0 * math.sin(now)), budget=100,
+                                             secs_remaining=300)).payload is not None)
+    assert sent <= 100 / 5 + 2  # this robot's fifth of what is left, with the bucket's capacity
+    unknown = GameState(state="playing")  # no packet yet: the nominal share
+    assert module.rate_for(unknown) == pytest.approx(0.85 / 5 / 1000)
 
 
 def test_no_team_messages_outside_play_states_or_near_the_budget_end():

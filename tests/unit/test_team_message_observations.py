@@ -9,12 +9,13 @@ import math
 import pytest
 
 from match_runtime.config import MatchConfig
-from match_runtime.messages import Pose2D, RobotBeliefs, TeamMessageDelivery
+from match_runtime.messages import Pose2D, TeamMessageDelivery
 from robot_agent.framework import Inputs, Module, ModuleContext
 from robot_agent.modules.cognition.team_message_provider import TeamMessageProvider
 from robot_agent.modules.cognition.teammate_data_provider import TeammateDataProvider
 from robot_agent.representations import (
     BallModel,
+    BehaviourStatus,
     FallDownState,
     FrameInfo,
     GameState,
@@ -47,7 +48,7 @@ def _send(robots: tuple[TrackedRobot, ...]) -> bytes:
     board = {RobotPose: RobotPose(pose_field=POSE, quality=0.9), BallModel: BallModel(),
              RobotMap: RobotMap(robots=robots), GameState: GameState(state="playing"),
              FallDownState: FallDownState(), FrameInfo: FrameInfo(time_ms=5000),
-             RobotBeliefs: RobotBeliefs(POSE, 0.9, None, -1, "striker", "playing")}
+             BehaviourStatus: BehaviourStatus(role="striker")}
     payload = _run(TeamMessageProvider.create(SENDER), board).payload
     assert payload is not None
     return payload

@@ -138,3 +138,14 @@ def test_this_robot_itself_is_left_out():
     assert sorted(r.team for r in others) == [1, 2]
     assert positions(others) == [(me_x + 150.0, me_y), (me_x + 600.0, me_y)]
     assert all(math.dist(r.position_field_mm, (me_x, me_y)) > 100.0 for r in robots)
+
+
+def test_an_old_observation_of_this_robot_is_left_out_farther_away():
+    """The robot walked since the teammate saw it: the gate grows with the age."""
+    me_x, me_y = ME.x_mm, ME.y_mm
+    mates = [mate(3, 0.0, 1000.0, [seen(me_x + 700.0, me_y, team=1, age_ms=2000),  # me, 2 s ago
+                                   seen(me_x + 700.0, me_y + 300.0, team=1, age_ms=0)]),  # a mate
+             mate(4, 0.0, -1000.0, [seen(me_x, me_y - 1200.0, team=1, age_ms=5000)])]  # beyond the cap
+    others = [r for r in team_map(mates=mates).robots if r.teammate_player == 0]
+    assert positions(others) == [(me_x, me_y - 1200.0), (me_x + 700.0, me_y + 300.0)]
+

@@ -2,7 +2,8 @@
 
 One RobotBeliefs per cognition frame (tests, dashboards and the log read it): the best
 pose with its covariance, every pose hypothesis, the own ball, the team ball, the tracked
-robots of the team robot map and the behaviour's role. Field frame, mm, rad.
+robots of the team robot map, the behaviour's role and soccer symbol, and the behaviour
+log. Field frame, mm, rad.
 """
 
 from __future__ import annotations
@@ -30,10 +31,12 @@ class RobotBeliefsProvider(Module):
         ball = inputs[BallModel]
         team_ball = inputs[TeamBallModel]
         known_team_ball = team_ball.age_ms >= 0
+        behaviour = inputs[BehaviourStatus]
         return RobotBeliefs(
             pose_field=pose.pose_field, pose_quality=pose.quality,
             ball_field_mm=ball.position_field_mm if ball.known else None,
-            ball_age_ms=ball.age_ms, role=inputs[BehaviourStatus].role,
+            ball_age_ms=ball.age_ms, role=behaviour.role,
+            soccer_symbol=behaviour.soccer_symbol, behaviour=behaviour.log,
             game_state=inputs[GameState].state, pose_covariance=pose.covariance_field,
             hypotheses=[(h.pose_field.x_mm, h.pose_field.y_mm, h.pose_field.theta_rad, h.weight)
                         for h in inputs[PoseHypotheses].hypotheses],

@@ -5,7 +5,8 @@ sent it (a TrackedRobot of the own team with ``teammate_player`` set, its standa
 deviation from the pose quality); the teammates' observations (their robot maps, with
 the sender's pose uncertainty added). Every entry's covariance grows with its age
 (robots walk; ages run to now through the sim timestamps). A teammate's observation
-near this robot's own pose that is of the own team or unknown is this robot, and dropped.
+near this robot's own pose that is of the own team or unknown is this robot, and dropped
+(the nearer the fresher it is: the robot has walked since an old one was made).
 
 Merging is greedy, surest first (the teammates' self-reports, then by variance): an
 entry joins the cluster nearest in Mahalanobis distance within the gate, unless the
@@ -41,7 +42,9 @@ class TeamRobotMapParameters(Struct, frozen=True, forbid_unknown_fields=True):
     max_age_ms: int = 6000  # older teammate reports and observations are left out
     merge_gate_chi2: float = 9.21  # 2 dof, 99 %
     max_merge_distance_mm: float = 1000.0  # never merged farther apart
-    self_gate_mm: float = 400.0  # a teammate's observation this near the own pose is this robot
+    self_gate_mm: float = 400.0  # a teammate's observation this near the own pose is this robot,
+    self_gate_growth_mmps: float = 250.0  # ... the gate growing with the observation's age (the
+    self_gate_max_mm: float = 1000.0  # robot walked since), up to this
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -142,7 +145,6 @@ class TeamRobotMapProvider(Module):
             extra = grown(0.0, r.age_ms)
             entries.append(_Entry(r.position_field_mm, (xx + extra, xy, yy + extra),
                                   r.velocity_field_mmps, r.team, r.fallen, r.age_ms, me))
-        self_gate2 = p.self_gate_mm ** 2
         for mate in team.teammates:
             since = now - mate.sent_ms
             if since > p.max_age_ms:
@@ -157,8 +159,10 @@ class TeamRobotMapProvider(Module):
             for o in mate.observations:
                 age = o.age_ms + since
                 x, y = o.position_field_mm
+                gate = min(p.self_gate_mm + p.self_gate_growth_mmps * age / 1000.0,
+                           p.self_gate_max_mm)
                 if age > p.max_age_ms or (o.team in (0, own_team) and (
-                        (x - pose.x_mm) ** 2 + (y - pose.y_mm) ** 2 <= self_gate2)):
+                        (x - pose.x_mm) ** 2 + (y - pose.y_mm) ** 2 <= gate * gate)):
                     continue
                 variance = grown(o.std_mm ** 2 + pose_std ** 2, age)
                 entries.append(_Entry(o.position_field_mm, (variance, 0.0, variance), None,
