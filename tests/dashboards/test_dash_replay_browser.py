@@ -1,5 +1,5 @@
 """Acceptance: the replay page in a real headless Chromium shows, after stepping, exactly
-the logged poses (and option path) of that frame, for every robot at one sim time."""
+the logged poses and option paths of that frame, for every robot at one sim time."""
 
 import subprocess
 import sys
@@ -36,17 +36,23 @@ def match_log(tmp_path_factory):
     return log
 
 
-def expected_frame(log: Path, index: int) -> tuple[int, dict[str, list], dict[str, list | None]]:
+def expected_frame(log: Path, index: int) -> tuple[int, dict[str, list], dict[str, list | None],
+                                                  dict[str, str]]:
     """What frame ``index`` must show: the index-th ground truth and, per robot, the
-    beliefs of its newest answer logged at or before that sim time."""
+    beliefs of its newest answer logged at or before that sim time and the option path of
+    the behaviour log in them (the body's options, then the head's)."""
     truths = read_messages(log, "world/ground_truth")
     _topic, time_ms, truth = truths[index]
     poses = {f"{team}.{player}": pose for team, player, pose, *_ in truth["robots"]}
     beliefs: dict[str, list | None] = {name: None for name in poses}
+    options: dict[str, str] = {name: "absent" for name in poses}
     for topic, t, answer in read_messages(log, "/answer"):
         if topic.startswith("robot/") and t <= time_ms and answer["beliefs"] is not None:
-            beliefs[f"{answer['team']}.{answer['player']}"] = answer["beliefs"]["pose_field"]
-    return time_ms, poses, beliefs
+            name = f"{answer['team']}.{answer['player']}"
+            beliefs[name] = answer["beliefs"]["pose_field"]
+            logged = answer["beliefs"]["behaviour"]["options"]
+            options[name] = " > ".join(option["name"] for option in logged)
+    return time_ms, poses, beliefs, options
 
 
 def shown_rows(page) -> dict[str, tuple]:
@@ -80,14 +86,15 @@ def test_replay_of_a_match_log_steps_ten_frames(match_log, browser, serve, tmp_p
             page.click("#jump-go")
             page.wait_for_function(f"window.renderedFrame === {start}", timeout=15000)
         step(page, 10, start + 10)
-        time_ms, poses, beliefs = expected_frame(match_log, start + 10)
+        time_ms, poses, beliefs, options = expected_frame(match_log, start + 10)
         assert page.inner_text("#frame-time") == f"{time_ms / 1000:.2f} s"
         rows = shown_rows(page)
         assert set(rows) == set(poses) == {"1.1", "1.2", "2.1", "2.2"}
         for name, (truth, belief, option) in rows.items():
             assert as_floats(truth) == poses[name], name
             assert as_floats(belief) == beliefs[name], name
-            assert option == "absent"  # the stack publishes no behaviour log yet
+            assert option == options[name], name  # every robot's path at this sim time
+            assert option.startswith("play_soccer > ") and option.endswith(" > head_control")
     page.screenshot(path=str(tmp_path / "replay.png"), full_page=True)
     # the 3D view follows the replay: its ball is where frame 160's ground truth has it
     ball = read_messages(match_log, "world/ground_truth")[160][2]["ball_field_mm"]

@@ -165,6 +165,18 @@ def test_a_role_change_and_starting_to_play_the_ball_are_worth_a_message():
     assert _run(module, _sender_board(14000, _ball_at(0.0), role="supporter", symbol=kicking)).payload is None
 
 
+def test_a_robot_unsure_of_its_half_sends_a_low_pose_quality():
+    module = TeamMessageProvider.create(CONTEXT)
+    sure = RobotPose(pose_field=Pose2D(0.0, 0.0, 0.0), quality=0.9, symmetry_confidence=0.8)
+    assert module.sent_quality(sure) == pytest.approx(0.9)
+    unsure = RobotPose(pose_field=Pose2D(0.0, 0.0, 0.0), quality=0.9, symmetry_confidence=0.0)
+    assert module.sent_quality(unsure) == pytest.approx(0.27)  # below the team ball's 0.3
+    board = _sender_board(0, _ball_at(0.0))
+    board[RobotPose] = unsure
+    payload = _run(module, board).payload
+    assert team_message.decode(payload).pose_quality == pytest.approx(0.27, abs=0.005)
+
+
 def test_the_rate_follows_the_budget_left_over_the_game_time_left():
     module = TeamMessageProvider.create(CONTEXT)
     plenty = GameState(state="playing", message_budget=1100, secs_remaining=500, packets_received=1)

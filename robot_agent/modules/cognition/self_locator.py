@@ -689,6 +689,13 @@ class SelfLocator(Module):
     def _choose_best(self, now: int, teammates_ball, percepts: _Percepts) -> None:
         p = self.params
         scores = [h.score for h in self.hypotheses]
+        # the best first moves to the best fit on its own side (two near hypotheses and their
+        # two twins: the twin of the better one must not win against the worse one)
+        current = self.hypotheses[self.best]
+        side = max((k for k, h in enumerate(self.hypotheses)
+                    if self._near(h.x, current.x, p.twin_mm, p.twin_rad)), key=scores.__getitem__)
+        if scores[side] > scores[self.best] + p.switch_margin:
+            self.best = side
         candidate = int(np.argmax(scores))
         current = self.hypotheses[self.best]
         twin = self._near(_mirrored(current.x), self.hypotheses[candidate].x,
@@ -704,7 +711,11 @@ class SelfLocator(Module):
                 current.score, current.validity = better.score, better.validity
         elif scores[candidate] > scores[self.best] + (p.twin_switch_margin if twin else p.switch_margin):
             # the tracked twin fits the field exactly as well, however poorly: only the
-            # symmetry cues may switch to it
+            # symmetry cues may switch to it. After a switch to the twin or to a pose far
+            # away, which half is right is unconfirmed (the team message says so through the
+            # pose quality: the ball of a robot that has just switched, maybe wrongly, must
+            # not pull its teammates over too)
+            self._symmetry_ms = None
             self.best = candidate
         if teammates_ball is not None and percepts.balls:
             h = self.hypotheses[self.best]

@@ -16,7 +16,11 @@ its teammates' role assignment waits for. Nothing is sent outside
 Ready/Set/Playing/Standby, while penalized, or when the GameController reports the
 team's remaining budget at or below the reserve.
 
-Each message carries the role, the soccer symbol and the kick target of the behaviour,
+The pose quality sent is the self-locator's times the smaller of 1 and
+``unsure_side_quality`` plus the symmetry confidence: a robot unsure of its half (just
+after a switch to its mirror twin or to a pose far away, or long without a cue) counts
+little in its teammates' team ball. Each message
+carries the role, the soccer symbol and the kick target of the behaviour,
 and the robots of the RobotMap as observations, freshest and then nearest first, as many
 as fit the 128 bytes (teamcomm's MAX_OBSERVATIONS), their team as seen from the sender's
 (own, opponent, unknown), added only once a message is due: they never make a message
@@ -64,6 +68,7 @@ class TeamMessageParameters(Struct, frozen=True, forbid_unknown_fields=True):
     pose_change_mm: float = 1000.0
     ball_lost_ms: int = 3000  # a ball older than this counts as lost (an event when it changes)
     budget_reserve: int = 10  # stop when the GameController's remaining budget is this low
+    unsure_side_quality: float = 0.3  # the quality factor sent with no symmetry confidence
 
     def __post_init__(self) -> None:
         if self.team_messages_per_s <= 0 or self.burst_messages < 1:
@@ -73,6 +78,8 @@ class TeamMessageParameters(Struct, frozen=True, forbid_unknown_fields=True):
         if self.min_interval_ms < 0 or (self.heartbeat_interval_ms is not None
                                         and self.heartbeat_interval_ms <= 0):
             raise ValueError("intervals must be positive")
+        if not 0.0 <= self.unsure_side_quality <= 1.0:
+            raise ValueError("unsure_side_quality must be within 0..1")
 
 
 class TeamMessageProvider(Module):
@@ -141,11 +148,18 @@ class TeamMessageProvider(Module):
         return team_message.TeamMessage(
             team=self.team_number, player=self.context.player, timestamp_ms=now,
             x_mm=pose.pose_field.x_mm, y_mm=pose.pose_field.y_mm,
-            theta_rad=pose.pose_field.theta_rad, pose_quality=pose.quality,
+            theta_rad=pose.pose_field.theta_rad, pose_quality=self.sent_quality(pose),
             ball_x_mm=bx, ball_y_mm=by, ball_vx_mmps=vx, ball_vy_mmps=vy,
             ball_age_ms=ball.age_ms, fallen=inputs[FallDownState].fallen,
             role=ROLE_CODES.get(behaviour.role, 0) if behaviour.role else 0,
             soccer_symbol=behaviour.soccer_symbol, kick_target_mm=behaviour.kick_target_field_mm)
+
+    def sent_quality(self, pose: RobotPose) -> float:
+        """The pose quality the teammates get: the self-locator's, lowered while the robot
+        is unsure which half it is on (its teammates then give its ball and pose little
+        weight: a robot that has just switched to its mirror twin would pull them over)."""
+        side = min(1.0, self.params.unsure_side_quality + pose.symmetry_confidence)
+        return pose.quality * side
 
     def _observations(self, robot_map: RobotMap, pose: RobotPose
                       ) -> tuple[team_message.RobotObservation, ...]:
