@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -233,6 +234,32 @@ def test_the_teammates_ball_corrects_a_mirrored_belief():
     distance, angle = _errors(pose, truth)
     assert distance < 150.0 and angle < 0.06
     assert pose.symmetry_confidence > 0.9
+
+
+def _heard(*players: int, time_ms: int) -> tuple[Teammate, ...]:
+    return tuple(Teammate(player=k, sent_ms=time_ms - 500, received_ms=time_ms - 400,
+                          pose_field=Pose2D(0.0, 0.0, 0.0), pose_quality=0.9, ball_field_mm=None,
+                          ball_velocity_field_mmps=(0.0, 0.0), ball_age_ms=-1, fallen=False, role=0)
+                 for k in players)
+
+
+def test_one_teammates_mirrored_ball_does_not_flip_a_robot_when_others_are_heard():
+    """A false or mirrored ball from one teammate must not flip a robot that sees the ball
+    right: with two teammates heard from, the ball tells the side only if both are behind it."""
+    truth = Pose2D(1800.0, -900.0, 0.5)
+    ball = Vec3(2600.0, -400.0, 50.0)
+    mirrored = TeammatesBall(position_field_mm=(-2620.0, 380.0), covariance_field_mm2=(1e4, 0.0, 1e4),
+                             age_ms=400, weight=0.9, contributors=(3,))
+    for contributors, flipped in (((3,), False), ((3, 4), True)):
+        locator = _locator(truth, start_std_mm=50.0, start_std_rad=0.05)
+        oracle = PerceptOracle(PerceptOracleParameters(), np.random.default_rng(4))
+        clock = _Clock()
+        cue = msgspec.structs.replace(mirrored, contributors=contributors)
+        for cycle in range(200):
+            balls, percepts = _oracle_percepts(oracle, truth, 0.3 * math.sin(cycle * 0.1), ball)
+            pose = _step(locator, clock, percepts=percepts, balls=balls.balls, teammates_ball=cue,
+                         teammates=_heard(3, 4, time_ms=30 * clock.frame + 30))
+        assert (_errors(pose, truth)[0] > 3000.0) == flipped, contributors
 
 
 def test_the_teammates_ball_missing_where_the_belief_looks_counts_against_the_belief():

@@ -112,6 +112,8 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     ball_score_weight: float = 1.0  # the teammates' ball against the own ball percept
     ball_gate_chi2: float = 9.21
     teammates_ball_max_age_ms: int = 3000
+    ball_side_contributors: int = 2  # teammates behind the ball for it to tell the halves apart
+    teammate_heard_ms: int = 10000  # (of the teammates heard from within this)
     teammates_ball_min_weight: float = 0.2
     # the teammates' ball where a hypothesis says the camera looks, but no ball seen: the
     # negative cue that tells a mirrored belief (its head looks at the mirrored ball) apart
@@ -168,7 +170,10 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
             raise ValueError("max_hypotheses must be >= 1")
         if not 0.0 <= self.ball_miss_range_mm[0] < self.ball_miss_range_mm[1]:
             raise ValueError("ball_miss_range_mm must be (near, far) with 0 <= near < far")
+        if self.ball_side_contributors < 1:
+            raise ValueError("ball_side_contributors must be >= 1")
         for name in ("max_point_updates", "max_line_updates", "percept_buffer_ms", "ball_miss_max_age_ms",
+                     "teammate_heard_ms",
                      "poor_margin_ms",
                      "spawn_interval_ms", "spawn_lost_interval_ms", "cooperative_after_ms"):
             if getattr(self, name) < 0:
@@ -182,6 +187,7 @@ class _Cues:
     ball: tuple[np.ndarray, np.ndarray] | None  # teammates' ball: position, covariance
     expected_ball: tuple[np.ndarray, float] | None  # ... and the head yaw, when it must be seen
     teammates: tuple[np.ndarray, np.ndarray] | None  # positions (k, 2), variances (k,)
+    ball_tells_side: bool = False  # enough teammates agree on that ball for a symmetry cue
 
 
 @dataclass
@@ -333,7 +339,9 @@ class SelfLocator(Module):
                 cues = _Cues(ball=self._teammates_ball(inputs[TeammatesBall]),
                              expected_ball=self._expected_ball(inputs[TeammatesBall],
                                                                inputs[MotionSensorData]),
-                             teammates=self._teammates(inputs[TeammateData], now))
+                             teammates=self._teammates(inputs[TeammateData], now),
+                             ball_tells_side=self._consensus(inputs[TeammatesBall],
+                                                             inputs[TeammateData], now))
                 self._correct(percepts, cues, game, now)
                 self._spawn(percepts, cues, now, odometry)
             self._merge_and_prune()
@@ -460,6 +468,15 @@ class SelfLocator(Module):
             return None
         return np.array(positions), np.array(variances)
 
+    def _consensus(self, ball: TeammatesBall, data: TeammateData, now: int) -> bool:
+        """Whether the teammates' ball may tell the halves apart: it comes from
+        ``ball_side_contributors`` teammates (fewer when fewer are heard from). One teammate's
+        false or mirrored ball would flip a robot that sees the ball right, and its ball
+        then flips the next one."""
+        p = self.params
+        heard = sum(1 for mate in data.teammates if 0 <= now - mate.sent_ms <= p.teammate_heard_ms)
+        return len(ball.contributors) >= min(p.ball_side_contributors, max(heard, 1))
+
     def _teammates_ball(self, ball: TeammatesBall) -> tuple[np.ndarray, np.ndarray] | None:
         p = self.params
         if ball.age_ms < 0 or ball.age_ms > p.teammates_ball_max_age_ms \
@@ -504,7 +521,7 @@ class SelfLocator(Module):
         self._associations = []
         for h in self.hypotheses:
             measurements, frame_score, explained = self._associate(h, percepts)
-            if teammates_ball is not None and percepts.balls:
+            if teammates_ball is not None and percepts.balls and (cues.ball_tells_side or cooperative):
                 d2, z, R, landmark = self._ball_fit(h, percepts.balls, teammates_ball)
                 frame_score -= 0.5 * p.ball_score_weight * min(d2, p.ball_gate_chi2)
                 if cooperative and d2 <= p.ball_gate_chi2:
@@ -523,7 +540,7 @@ class SelfLocator(Module):
                 result = pose_ukf.update(h.x, h.P, z, R, periods, measurements.observe,
                                          self.weights)
                 h.x, h.P = result.x, result.P
-            if cues.expected_ball is not None and not percepts.balls \
+            if cues.expected_ball is not None and cues.ball_tells_side and not percepts.balls \
                     and self._ball_in_view(h.x, cues.expected_ball):
                 frame_score -= p.ball_miss_penalty
             if own_half and h.x[0] * attack > p.own_half_margin_mm:
@@ -534,7 +551,7 @@ class SelfLocator(Module):
                 h.validity += p.validity_rate * (explained / seen - h.validity)
         if own_half:
             self._symmetry_ms = now
-        self._choose_best(now, teammates_ball, percepts)
+        self._choose_best(now, teammates_ball if cues.ball_tells_side else None, percepts)
 
     def _associate(self, h: Hypothesis, percepts: _Percepts) -> tuple[_Measurements, float, int]:
         """Gated associations of one hypothesis; the frame's score and explained percepts."""
