@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 
-from match_runtime.field import kickoff_pose
 from match_runtime.messages import KickRequest, Pose2D
 from robot_agent.behaviour.option_graph import (
     Option,
@@ -96,8 +95,7 @@ class ReadyPosition(Option[In, Out]):
     @initial_state(calls=("walk_to_pose",))
     class walk:
         def action(self, f):
-            i = f.inputs
-            target = kickoff_pose(i.team, i.player, i.game.kicking_team, i.field)
+            target = f.inputs.kickoff_target
             f.outputs.soccer_symbol = SoccerSymbol.POSITIONING
             f.call("walk_to_pose", x_mm=target.x_mm, y_mm=target.y_mm, theta_rad=target.theta_rad)
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from match_runtime.field import FieldDimensions
+from match_runtime.field import FieldDimensions, attack_direction, kickoff_pose
 from match_runtime.messages import Pose2D
-from robot_agent.geometry import compose
+from robot_agent.geometry import compose, wrap_angle
 from robot_agent.representations import (
     BallModel,
     GameState,
@@ -36,7 +36,7 @@ class BehaviourInputs:
     team: int  # match team 1 or 2
     player: int
     field: FieldDimensions
-    attack: int  # +1: this team attacks the goal at +x
+    attack: int  # +1: this team attacks the goal at +x now (the sides switch at half-time)
     game: GameState
     pose: Pose2D  # believed own pose (field frame)
     pose_quality: float  # 0 lost .. 1 certain
@@ -63,6 +63,15 @@ class BehaviourInputs:
 
     def distance_to(self, point_mm: Vec2) -> float:
         return math.hypot(point_mm[0] - self.pose.x_mm, point_mm[1] - self.pose.y_mm)
+
+    @property
+    def kickoff_target(self) -> Pose2D:
+        """The own kick-off position of the formation, on the side the team defends now
+        (kickoff_pose has team 1 defending -x: mirrored after half-time)."""
+        pose = kickoff_pose(self.team, self.player, self.game.kicking_team, self.field)
+        if self.attack == attack_direction(self.team):
+            return pose
+        return Pose2D(-pose.x_mm, -pose.y_mm, wrap_angle(pose.theta_rad + math.pi))
 
     @property
     def own_set_play(self) -> bool:

@@ -37,12 +37,13 @@ def _behaviour(player: int = 2, team: int = 1) -> BehaviourControl:
 
 def _decide(behaviour: BehaviourControl, pose: Pose2D, ball_xy=None, state: str = "playing",
             ball_age_ms: int = 0, team_ball_xy=None, role="striker", kicking_team: int = 0,
-            engine: MotionEngineState = MotionEngineState(), time_ms: int = 10_000):
+            engine: MotionEngineState = MotionEngineState(), time_ms: int = 10_000,
+            first_half: bool = True):
     ball = BallModel() if ball_xy is None else BallModel(
         position_robot_mm=to_local(pose, *ball_xy), position_field_mm=ball_xy, age_ms=ball_age_ms)
     team_ball = TeamBallModel() if team_ball_xy is None else TeamBallModel(
         position_field_mm=team_ball_xy, age_ms=800)
-    board = {GameState: GameState(state=state, kicking_team=kicking_team),
+    board = {GameState: GameState(state=state, kicking_team=kicking_team, first_half=first_half),
              RobotPose: RobotPose(pose_field=pose, quality=0.9), BallModel: ball,
              TeamBallModel: team_ball, TeamRobotMap: TeamRobotMap(),
              RoleAssignment: RoleAssignment(role=role), TacticSymbols: TacticSymbols(),
@@ -86,6 +87,19 @@ def test_team_two_attacks_minus_x():
     request, status = _decide(_behaviour(team=2), pose, (0.0, 0.0))
     assert request.kind == "kick" and status.soccer_symbol == SoccerSymbol.KICKING
     assert request.kick.direction_robot_rad == pytest.approx(0.0, abs=0.25)
+
+
+def test_after_half_time_team_one_attacks_minus_x_and_lines_up_in_the_other_half():
+    pose = Pose2D(155.0, 60.0, math.pi)
+    request, _ = _decide(_behaviour(team=1), pose, (0.0, 0.0), first_half=False)
+    assert request.kind == "kick"
+    behaviour = _behaviour(team=1, player=3)
+    request, _ = _decide(behaviour, Pose2D(3000.0, 3000.0, 0.0), state="ready", first_half=False)
+    target = kickoff_pose(1, 3, 0)
+    mirrored = (-target.x_mm, -target.y_mm)
+    assert mirrored[0] > 0.0  # the half team 2 defended before
+    walk = [o for o in behaviour.body.path if o.option == "walk_to_pose"][0].params
+    assert (walk.x_mm, walk.y_mm) == pytest.approx(mirrored)
 
 
 def test_the_behaviour_log_reaches_the_beliefs_as_json():

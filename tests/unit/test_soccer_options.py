@@ -203,3 +203,15 @@ def test_the_whole_graph_draws():
     dot = to_dot(SOCCER_GRAPH)
     for option in ("play_soccer", "play_role", "striker", "goalie", "kick_ball", "walk_to_pose"):
         assert option in dot
+
+
+def test_the_drawn_graphs_in_the_docs_are_the_graphs_of_the_code(tmp_path):
+    from pathlib import Path
+
+    from robot_agent.behaviour.__main__ import main
+
+    assert main([str(tmp_path)]) == 0
+    docs = Path(__file__).resolve().parents[2] / "docs" / "behaviour"
+    for name in ("option_graph.dot", "head_graph.dot"):
+        assert (tmp_path / name).read_text() == (docs / name).read_text(), \
+            f"docs/behaviour/{name} is stale: python -m robot_agent.behaviour docs/behaviour"

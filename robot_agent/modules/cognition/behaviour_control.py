@@ -15,13 +15,13 @@ from __future__ import annotations
 import msgspec
 from msgspec import Struct
 
-from match_runtime.field import attack_direction
 from match_runtime.messages import BehaviourLog, BehaviourOption
 from robot_agent.behaviour.head_options import HEAD_GRAPH
 from robot_agent.behaviour.option_graph import OptionEngine
 from robot_agent.behaviour.soccer_options import SOCCER_GRAPH
 from robot_agent.behaviour.symbols import BehaviourInputs, BehaviourOutputs
 from robot_agent.framework import Inputs, Module, ModuleContext
+from robot_agent.modules.cognition.role_provider import attack_sign
 from robot_agent.representations import (
     BallModel,
     BehaviourStatus,
@@ -56,7 +56,6 @@ class BehaviourControl(Module):
 
     def __init__(self, params: BehaviourParameters, context: ModuleContext) -> None:
         super().__init__(params, context)
-        self.attack = attack_direction(context.team)
         self.body = OptionEngine(SOCCER_GRAPH)
         self.head = OptionEngine(HEAD_GRAPH)
 
@@ -72,7 +71,8 @@ class BehaviourControl(Module):
         pose = inputs[RobotPose]
         return BehaviourInputs(
             now_ms=inputs[FrameInfo].time_ms, team=self.context.team, player=self.context.player,
-            field=self.context.field, attack=self.attack, game=inputs[GameState],
+            field=self.context.field, attack=attack_sign(self.context.team, inputs[GameState]),
+            game=inputs[GameState],
             pose=pose.pose_field, pose_quality=pose.quality, ball=ball, team_ball=team_ball,
             ball_field_mm=ball_field, engine=inputs[MotionEngineState],
             robots=tuple(r for r in inputs[TeamRobotMap].robots
