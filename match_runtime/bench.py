@@ -9,9 +9,26 @@ from __future__ import annotations
 import json
 import tempfile
 from pathlib import Path
+from typing import Callable
 
+from match_runtime import messages as m
 from match_runtime.config import MatchConfig, parse_players
 from match_runtime.launcher import EXIT_OK, MatchSupervisor
+
+
+def run_match_to_end(config: MatchConfig, run_dir: Path,
+                     on_status: Callable[[m.MatchStatus], None] | None = None) -> tuple[dict, dict]:
+    """Run a supervised match (its ``summary_json`` set) to its end: its summary and each
+    process's CPU and memory use; a match that fails raises."""
+    supervisor = MatchSupervisor(config, run_dir, on_status=on_status)
+    try:
+        supervisor.start()
+        code = supervisor.wait()
+    finally:
+        supervisor.close()
+    if code != EXIT_OK:
+        raise RuntimeError(f"benchmark match failed with exit code {code}: {supervisor.events}")
+    return json.loads(Path(config.summary_json).read_text()), supervisor.process_usage()
 
 
 def bench_match(players: str, duration_s: float, seed: int) -> dict:
@@ -20,16 +37,7 @@ def bench_match(players: str, duration_s: float, seed: int) -> dict:
         config = MatchConfig(match_id=f"bench{seed}", players=parse_players(players), duration_s=duration_s,
                              seed=seed, mode="lockstep", log_path=str(run_dir / "bench.mcap"),
                              summary_json=str(run_dir / "summary.json"))
-        supervisor = MatchSupervisor(config, run_dir)
-        try:
-            supervisor.start()
-            code = supervisor.wait()
-        finally:
-            supervisor.close()
-        if code != EXIT_OK:
-            raise RuntimeError(f"benchmark match failed with exit code {code}: {supervisor.events}")
-        summary = json.loads(Path(config.summary_json).read_text())
-        usage = supervisor.process_usage()
+        summary, usage = run_match_to_end(config, run_dir)
     robots = {name: u for name, u in usage.items() if name.startswith("robot_")}
     cpu = {name: round(u["cpu_seconds"], 3) for name, u in usage.items()}
     cpu["robots_total"] = round(sum(u["cpu_seconds"] for u in robots.values()), 3)

@@ -188,6 +188,19 @@ def cmd_bench_localization(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_behaviour(args: argparse.Namespace) -> int:
+    from match_runtime.bench import write_result
+    from match_runtime.behaviour_bench import BehaviourBenchParameters, bench_behaviour, parse_losses
+
+    try:
+        params = BehaviourBenchParameters(players=args.players, duration_s=args.duration, seeds=args.seeds,
+                                          losses=parse_losses(args.loss))
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    write_result(bench_behaviour(params, args.run_dir), args.json)
+    return 0
+
+
 def cmd_inject(args: argparse.Namespace) -> int:
     """A live channel change for a running match, applied at its next tick and logged."""
     from match_runtime import codec
@@ -335,6 +348,17 @@ def build_parser() -> argparse.ArgumentParser:
     bench_localization.add_argument("--perception", choices=["oracle", "vision"], default="oracle")
     bench_localization.add_argument("--json", type=Path)
     bench_localization.set_defaults(func=cmd_bench_localization)
+    bench_behaviour = bench_sub.add_parser(
+        "behaviour", help="goals, penalties, ball players, message budget, kick-off contact and behaviour "
+                          "cost in lockstep matches, a match per seed and loss level")
+    bench_behaviour.add_argument("--players", default="5v5")
+    bench_behaviour.add_argument("--duration", type=float, default=600.0, help="sim s per match")
+    bench_behaviour.add_argument("--seeds", type=int, default=5, help="seeds 1..N per loss level")
+    bench_behaviour.add_argument("--loss", default="0",
+                                 help="team-message loss levels P,... on both teams' links (default 0)")
+    bench_behaviour.add_argument("--run-dir", type=Path, help="keep each run's log and summary here")
+    bench_behaviour.add_argument("--json", type=Path)
+    bench_behaviour.set_defaults(func=cmd_bench_behaviour)
     return parser
 
 
