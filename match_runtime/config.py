@@ -40,7 +40,8 @@ class MatchConfig(Struct, forbid_unknown_fields=True, frozen=True):
     physics: str = "kinematic"  # "kinematic" (rigid bodies moved by the walk plan) or "dynamic" (articulated Nao)
     rules: str = "custom"  # game-controller rule profile: champions_cup, challenge_shield, custom or a path
     gc_udp: bool = False  # GameController3 UDP bridge on loopback (3838 out, 3939 in)
-    ready_s: float = 10.0  # Ready before kick-off (shortened for short matches)
+    ready_s: float = 30.0  # Ready before a kick-off (SPL: 45 s; a robot walking back from the
+    # far goal after a goal needs about 25 s to reach its own half)
     set_s: float = 2.0
     start_paused: bool = False  # scenario tests step the match themselves
     log_path: str | None = None

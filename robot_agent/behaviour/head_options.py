@@ -1,7 +1,8 @@
 """The head's option graph: where the camera looks (a second engine beside the body's).
 
 ``head_control`` looks at the own ball while it is fresh; else at what the body's walk
-wants kept in sight (an obstacle in the way); else, while the team knows the ball, at the
+wants kept in sight (an obstacle in the way: within 1 m, or any while the team knows no
+ball); else, while the team knows the ball, at the
 team ball for ``team_ball_look_ms``, then as long at the team ball mirrored through the
 centre (a mirrored belief looks there and so meets the ball: the self-locator's symmetry
 cue), then scans one period; without any ball it scans. Output: the head yaw (the motion
@@ -38,13 +39,16 @@ class HeadControl(Option[In, Out]):
         team_ball_look_ms: int = 1000
         scan_period_ms: int = 4000
         scan_amplitude_rad: float = 1.0
+        obstacle_near_mm: float = 1000.0  # an obstacle in the way this near comes before the
+        # team ball (farther ones wait: looking for the ball keeps the side right)
 
     @common_transition(to=("ball", "keep_in_sight", "team_ball", "mirrored_team_ball", "scan"))
     def choose(self, f):
         i, p = f.inputs, f.params
         if i.ball.known and i.ball.age_ms <= p.ball_fresh_ms:
             return "ball"
-        if f.outputs.head_look_at_field_mm is not None:
+        look = f.outputs.head_look_at_field_mm
+        if look is not None and (i.team_ball.age_ms < 0 or i.distance_to(look) < p.obstacle_near_mm):
             return "keep_in_sight"
         if i.team_ball.age_ms < 0:
             return "scan"

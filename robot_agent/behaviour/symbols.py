@@ -28,6 +28,8 @@ from robot_agent.representations import (
 from teamcomm.team_message import SoccerSymbol
 
 LEGAL_MARGIN_MM = 250.0  # a robot counts as where it is, give or take its body and the walk
+KICKOFF_STRIKER_MM = 300.0  # the kicking team's striker: this far behind the centre spot
+KICKOFF_OUTSIDE_CIRCLE_MM = 300.0  # the other one: this far outside the centre circle
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,9 +68,21 @@ class BehaviourInputs:
 
     @property
     def kickoff_target(self) -> Pose2D:
-        """The own kick-off position of the formation, on the side the team defends now
-        (kickoff_pose has team 1 defending -x: mirrored after half-time)."""
-        pose = kickoff_pose(self.team, self.player, self.game.kicking_team, self.field)
+        """Where to stand for the kick-off, by role: the striker just behind the ball when
+        the team kicks off, else outside the centre circle; supporters and defenders in
+        their formation slot, facing the centre; the goalie (and a robot without a role) at
+        its kickoff_pose, on the side the team defends now (kickoff_pose has team 1
+        defending -x: mirrored after half-time)."""
+        facing = 0.0 if self.attack > 0 else math.pi
+        role, slot = self.roles.role, self.roles.target_field_mm
+        if role == "striker":
+            back = KICKOFF_STRIKER_MM if self.own_set_play else \
+                self.field.centre_circle_diameter_mm / 2 + KICKOFF_OUTSIDE_CIRCLE_MM
+            return Pose2D(-self.attack * back, 0.0, facing)
+        if role in ("supporter", "defender") and slot is not None:
+            return Pose2D(slot[0], slot[1], math.atan2(-slot[1], -slot[0]))
+        player = 1 if role == "goalie" else self.player
+        pose = kickoff_pose(self.team, player, self.game.kicking_team, self.field)
         if self.attack == attack_direction(self.team):
             return pose
         return Pose2D(-pose.x_mm, -pose.y_mm, wrap_angle(pose.theta_rad + math.pi))

@@ -11,8 +11,8 @@ from match_runtime.localization_bench import BenchParameters, bench_localization
 pytestmark = pytest.mark.scenario
 
 PARAMETERS = BenchParameters(players="3v3", pose_phase_s=20.0, team_ball_phase_s=0.0,
-                             teleport_trials=6, return_trials=3, cooperative_trials=4,
-                             symmetry_trials=3, trials_per_team=1)
+                             teleport_trials=6, return_trials=3, cooperative_trials=8,
+                             symmetry_trials=6, trials_per_team=1)
 
 
 @pytest.fixture(scope="module")

@@ -154,20 +154,21 @@ def test_parse_losses():
 
 
 def test_a_short_real_run(tmp_path):
-    params = BehaviourBenchParameters(players="1v1", duration_s=20.0, seeds=1)
+    duration = 40.0  # Ready (30 s) and Set (2 s) first
+    params = BehaviourBenchParameters(players="1v1", duration_s=duration, seeds=1)
     out = bench_behaviour(params, run_dir=tmp_path)
     assert (tmp_path / "seed1_loss0" / "match.mcap").stat().st_size > 0
     assert (tmp_path / "seed1_loss0" / "summary.json").exists()
-    assert out["runs"] == 1 and out["seeds"] == [1] and out["sim_seconds"] == pytest.approx(20.0)
+    assert out["runs"] == 1 and out["seeds"] == [1] and out["sim_seconds"] == pytest.approx(duration)
     assert out["goals_per_10min"] >= 0 and out["penalties_per_robot_per_10min"] >= 0
     assert set(out["penalties_per_robot_per_10min_by_kind"]) == set(out["penalties_by_kind"])
     assert out["kickoffs"] >= 1 and 0 <= out["illegal_position_in_set_per_kickoff"] <= 1
-    assert 0 < out["playing_seconds"]["0"] < 20.0
+    assert 0 < out["playing_seconds"]["0"] < duration - 30.0
     assert 0 <= out["multiple_ball_players_fraction"]["0"] <= 1
     row = out["per_run"][0]
-    assert out["budget_used_fraction"]["0"] == pytest.approx(max(row["budget_used"]) / 20.0, abs=1e-3)
+    assert out["budget_used_fraction"]["0"] == pytest.approx(max(row["budget_used"]) / duration, abs=1e-3)
     assert 0 < out["budget_used_fraction"]["0"]
     contact = out["ball_contact_after_kickoff_s_median"]
-    assert contact is None or 0 <= contact < 20.0
+    assert contact is None or 0 <= contact < duration
     assert out["behaviour_frames"] > 1000  # two robots, a frame every 30 ms
     assert 0 < out["behaviour_ms_per_frame"] < out["behaviour_ms_p99"] + 1e-9

@@ -94,7 +94,8 @@ def test_after_half_time_team_one_attacks_minus_x_and_lines_up_in_the_other_half
     request, _ = _decide(_behaviour(team=1), pose, (0.0, 0.0), first_half=False)
     assert request.kind == "kick"
     behaviour = _behaviour(team=1, player=3)
-    request, _ = _decide(behaviour, Pose2D(3000.0, 3000.0, 0.0), state="ready", first_half=False)
+    request, _ = _decide(behaviour, Pose2D(3000.0, 3000.0, 0.0), state="ready", first_half=False,
+                         role=None)
     target = kickoff_pose(1, 3, 0)
     mirrored = (-target.x_mm, -target.y_mm)
     assert mirrored[0] > 0.0  # the half team 2 defended before

@@ -167,8 +167,8 @@ def test_a_role_change_and_starting_to_play_the_ball_are_worth_a_message():
 
 def test_a_robot_unsure_of_its_half_sends_a_low_pose_quality():
     module = TeamMessageProvider.create(CONTEXT)
-    sure = RobotPose(pose_field=Pose2D(0.0, 0.0, 0.0), quality=0.9, symmetry_confidence=0.8)
-    assert module.sent_quality(sure) == pytest.approx(0.9)
+    sure = RobotPose(pose_field=Pose2D(0.0, 0.0, 0.0), quality=0.9, symmetry_confidence=0.1)
+    assert module.sent_quality(sure) == pytest.approx(0.9)  # confirmed once, long ago
     unsure = RobotPose(pose_field=Pose2D(0.0, 0.0, 0.0), quality=0.9, symmetry_confidence=0.0)
     assert module.sent_quality(unsure) == pytest.approx(0.27)  # below the team ball's 0.3
     board = _sender_board(0, _ball_at(0.0))

@@ -244,21 +244,26 @@ def _heard(*players: int, time_ms: int) -> tuple[Teammate, ...]:
 
 
 def test_one_teammates_mirrored_ball_does_not_flip_a_robot_when_others_are_heard():
-    """A false or mirrored ball from one teammate must not flip a robot that sees the ball
-    right: with two teammates heard from, the ball tells the side only if both are behind it."""
+    """A false or mirrored ball from one teammate must not flip a robot sure of its side that
+    sees the ball right: with two teammates heard from, the ball tells the side only if both
+    are behind it (or the robot is unsure of its side)."""
     truth = Pose2D(1800.0, -900.0, 0.5)
     ball = Vec3(2600.0, -400.0, 50.0)
-    mirrored = TeammatesBall(position_field_mm=(-2620.0, 380.0), covariance_field_mm2=(1e4, 0.0, 1e4),
-                             age_ms=400, weight=0.9, contributors=(3,))
+    right = TeammatesBall(position_field_mm=(2620.0, -380.0), covariance_field_mm2=(1e4, 0.0, 1e4),
+                          age_ms=400, weight=0.9, contributors=(3, 4))
+    mirrored = msgspec.structs.replace(right, position_field_mm=(-2620.0, 380.0))
     for contributors, flipped in (((3,), False), ((3, 4), True)):
         locator = _locator(truth, start_std_mm=50.0, start_std_rad=0.05)
         oracle = PerceptOracle(PerceptOracleParameters(), np.random.default_rng(4))
         clock = _Clock()
         cue = msgspec.structs.replace(mirrored, contributors=contributors)
-        for cycle in range(200):
+        for cycle in range(250):
             balls, percepts = _oracle_percepts(oracle, truth, 0.3 * math.sin(cycle * 0.1), ball)
-            pose = _step(locator, clock, percepts=percepts, balls=balls.balls, teammates_ball=cue,
+            pose = _step(locator, clock, percepts=percepts, balls=balls.balls,
+                         teammates_ball=right if cycle < 50 else cue,
                          teammates=_heard(3, 4, time_ms=30 * clock.frame + 30))
+            if cycle == 49:
+                assert pose.symmetry_confidence > 0.9  # the right ball confirmed the side
         assert (_errors(pose, truth)[0] > 3000.0) == flipped, contributors
 
 

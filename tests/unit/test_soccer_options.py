@@ -60,7 +60,8 @@ def test_a_penalized_robot_stands_whatever_the_state():
 
 def test_ready_walks_to_the_kickoff_pose_and_stands_there():
     engine = OptionEngine(SOCCER_GRAPH)
-    outputs, path = _run(engine, _inputs(state="ready", pose=Pose2D(-3000.0, -3000.0, math.pi / 2)))
+    outputs, path = _run(engine, _inputs(state="ready", pose=Pose2D(-3000.0, -3000.0, math.pi / 2),
+                                         role=None))
     assert path[:3] == [("play_soccer", "ready"), ("ready_position", "walk"), ("walk_to_pose", "going")]
     # a waypoint 500 mm on the way to (-2500, 1100): ahead, a little to the right
     assert outputs.motion.kind == "walk_to"
@@ -69,8 +70,20 @@ def test_ready_walks_to_the_kickoff_pose_and_stands_there():
     assert waypoint.x_mm > 400.0 and waypoint.y_mm < 0.0
     assert outputs.soccer_symbol == SoccerSymbol.POSITIONING
     there = kickoff_pose(1, 2, 0)
-    outputs, path = _run(engine, _inputs(now_ms=1030, state="ready", pose=there))
+    outputs, path = _run(engine, _inputs(now_ms=1030, state="ready", pose=there, role=None))
     assert outputs.motion.kind == "stand" and ("walk_to_pose", "there") in path
+
+@pytest.mark.parametrize("role, kicking_team, target", [
+    ("striker", 1, (-300.0, 0.0)),  # the own kick-off: right behind the ball
+    ("striker", 2, (-1050.0, 0.0)),  # outside the centre circle
+    ("defender", 2, (-2500.0, 800.0)),  # the formation slot
+    ("goalie", 2, (-4200.0, 0.0)),  # player 1's kick-off pose, whoever keeps goal
+])
+def test_the_kickoff_position_follows_the_role(role, kicking_team, target):
+    inputs = _inputs(state="ready", role=role, kicking_team=kicking_team,
+                     target=(-2500.0, 800.0) if role == "defender" else None)
+    assert (inputs.kickoff_target.x_mm, inputs.kickoff_target.y_mm) == pytest.approx(target)
+
 
 def test_ready_stops_early_where_the_robot_stands_legally_when_time_runs_out():
     legal = Pose2D(-2000.0, -1500.0, 0.0)

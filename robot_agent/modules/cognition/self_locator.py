@@ -113,7 +113,8 @@ class SelfLocatorParameters(Struct, frozen=True, forbid_unknown_fields=True):
     ball_gate_chi2: float = 9.21
     teammates_ball_max_age_ms: int = 3000
     ball_side_contributors: int = 2  # teammates behind the ball for it to tell the halves apart
-    teammate_heard_ms: int = 10000  # (of the teammates heard from within this)
+    teammate_heard_ms: int = 10000  # (of the teammates heard from within this), unless the
+    # own side is unconfirmed
     teammates_ball_min_weight: float = 0.2
     # the teammates' ball where a hypothesis says the camera looks, but no ball seen: the
     # negative cue that tells a mirrored belief (its head looks at the mirrored ball) apart
@@ -323,9 +324,10 @@ class SelfLocator(Module):
         now = inputs[FrameInfo].time_ms
         game = inputs[GameState]
         odometry = inputs[Odometry].pose_odometry
-        if inputs[HarnessRequests].mirror_belief:
+        if inputs[HarnessRequests].mirror_belief:  # as a switch to the twin: side unconfirmed
             for h in self.hypotheses:
                 h.x = _mirrored(h.x)
+            self._symmetry_ms = None
         self._handle_penalty(game)
         if game.state != self._state:
             self._ready_from_initial = game.state == "ready" and self._state == "initial"
@@ -470,12 +472,15 @@ class SelfLocator(Module):
 
     def _consensus(self, ball: TeammatesBall, data: TeammateData, now: int) -> bool:
         """Whether the teammates' ball may tell the halves apart: it comes from
-        ``ball_side_contributors`` teammates (fewer when fewer are heard from). One teammate's
-        false or mirrored ball would flip a robot that sees the ball right, and its ball
-        then flips the next one."""
+        ``ball_side_contributors`` teammates (fewer when fewer are heard from), or this robot
+        has its side unconfirmed (never confirmed, or not since it switched to its twin). One teammate's false or mirrored ball would flip a robot sure of its side
+        that sees the ball right, and its ball then flips the next one."""
         p = self.params
+        if self._symmetry_ms is None:
+            return True
         heard = sum(1 for mate in data.teammates if 0 <= now - mate.sent_ms <= p.teammate_heard_ms)
         return len(ball.contributors) >= min(p.ball_side_contributors, max(heard, 1))
+
 
     def _teammates_ball(self, ball: TeammatesBall) -> tuple[np.ndarray, np.ndarray] | None:
         p = self.params
@@ -728,11 +733,12 @@ class SelfLocator(Module):
                 current.score, current.validity = better.score, better.validity
         elif scores[candidate] > scores[self.best] + (p.twin_switch_margin if twin else p.switch_margin):
             # the tracked twin fits the field exactly as well, however poorly: only the
-            # symmetry cues may switch to it. After a switch to the twin or to a pose far
-            # away, which half is right is unconfirmed (the team message says so through the
-            # pose quality: the ball of a robot that has just switched, maybe wrongly, must
-            # not pull its teammates over too)
-            self._symmetry_ms = None
+            # symmetry cues may switch to it. After a switch to the twin, which half is right
+            # is unconfirmed (the team message says so through the pose quality: the ball of
+            # a robot that has just switched, maybe wrongly, must not pull its teammates
+            # over too)
+            if twin:
+                self._symmetry_ms = None
             self.best = candidate
         if teammates_ball is not None and percepts.balls:
             h = self.hypotheses[self.best]

@@ -16,10 +16,8 @@ its teammates' role assignment waits for. Nothing is sent outside
 Ready/Set/Playing/Standby, while penalized, or when the GameController reports the
 team's remaining budget at or below the reserve.
 
-The pose quality sent is the self-locator's times the smaller of 1 and
-``unsure_side_quality`` plus the symmetry confidence: a robot unsure of its half (just
-after a switch to its mirror twin or to a pose far away, or long without a cue) counts
-little in its teammates' team ball. Each message
+The pose quality sent is the self-locator's, times ``unsure_side_quality`` while its side is
+unconfirmed (after a switch to its mirror twin, until a cue confirms it): such a robot counts little in its teammates' team ball. Each message
 carries the role, the soccer symbol and the kick target of the behaviour,
 and the robots of the RobotMap as observations, freshest and then nearest first, as many
 as fit the 128 bytes (teamcomm's MAX_OBSERVATIONS), their team as seen from the sender's
@@ -68,7 +66,7 @@ class TeamMessageParameters(Struct, frozen=True, forbid_unknown_fields=True):
     pose_change_mm: float = 1000.0
     ball_lost_ms: int = 3000  # a ball older than this counts as lost (an event when it changes)
     budget_reserve: int = 10  # stop when the GameController's remaining budget is this low
-    unsure_side_quality: float = 0.3  # the quality factor sent with no symmetry confidence
+    unsure_side_quality: float = 0.3  # the quality factor sent while the side is unconfirmed
 
     def __post_init__(self) -> None:
         if self.team_messages_per_s <= 0 or self.burst_messages < 1:
@@ -155,11 +153,11 @@ class TeamMessageProvider(Module):
             soccer_symbol=behaviour.soccer_symbol, kick_target_mm=behaviour.kick_target_field_mm)
 
     def sent_quality(self, pose: RobotPose) -> float:
-        """The pose quality the teammates get: the self-locator's, lowered while the robot
-        is unsure which half it is on (its teammates then give its ball and pose little
-        weight: a robot that has just switched to its mirror twin would pull them over)."""
-        side = min(1.0, self.params.unsure_side_quality + pose.symmetry_confidence)
-        return pose.quality * side
+        """The pose quality the teammates get: the self-locator's, lowered while the robot's
+        side is unconfirmed (symmetry confidence 0: since it switched to its mirror twin; its teammates then give its ball and pose little weight, else a robot that
+        switched wrongly would pull them over)."""
+        unconfirmed = pose.symmetry_confidence <= 0.0
+        return pose.quality * (self.params.unsure_side_quality if unconfirmed else 1.0)
 
     def _observations(self, robot_map: RobotMap, pose: RobotPose
                       ) -> tuple[team_message.RobotObservation, ...]:
