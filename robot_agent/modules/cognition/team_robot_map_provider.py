@@ -18,8 +18,6 @@ information-weighted fusion of its entries.
 
 from __future__ import annotations
 
-import math
-
 from msgspec import Struct
 
 from match_runtime.messages import Pose2D
