@@ -121,7 +121,8 @@ def main() -> int:
         if "control" in actions:
             request = codec.CONTROL_REQUEST.encode(m.TeleportRobot(2, 1, m.Pose2D(0.0, 0.0, 0.0)))
             for reply in session.get(keys.world_control, payload=request, timeout=0.2):
-                report["received"]["control_replies"] += 1
+                if reply.ok is not None:  # an error reply (the query's timeout) is no control
+                    report["received"]["control_replies"] += 1
             sent["control"] = sent.get("control", 0) + 1
         time.sleep(0.02)
     time.sleep(0.3)  # let the last puts leave
