@@ -28,9 +28,13 @@ from robot_agent.geometry import to_local
 HEAD_YAW_LIMIT_RAD = 2.0  # a little inside the Nao's 2.0857
 
 
+def _look_at_robot(f, x_mm: float, y_mm: float) -> None:
+    """Turn the head towards a point in the robot frame, within the yaw limit."""
+    f.outputs.head_yaw_rad = max(-HEAD_YAW_LIMIT_RAD, min(HEAD_YAW_LIMIT_RAD, math.atan2(y_mm, x_mm)))
+
+
 def _look_at(f, point_field_mm) -> None:
-    x, y = to_local(f.inputs.pose, point_field_mm[0], point_field_mm[1])
-    f.outputs.head_yaw_rad = max(-HEAD_YAW_LIMIT_RAD, min(HEAD_YAW_LIMIT_RAD, math.atan2(y, x)))
+    _look_at_robot(f, *to_local(f.inputs.pose, point_field_mm[0], point_field_mm[1]))
 
 
 class HeadControl(Option[In, Out]):
@@ -74,8 +78,7 @@ class HeadControl(Option[In, Out]):
     @state
     class ball:
         def action(self, f):
-            x, y = f.inputs.ball.position_robot_mm
-            f.outputs.head_yaw_rad = max(-HEAD_YAW_LIMIT_RAD, min(HEAD_YAW_LIMIT_RAD, math.atan2(y, x)))
+            _look_at_robot(f, *f.inputs.ball.position_robot_mm)
 
     @state
     class keep_in_sight:
